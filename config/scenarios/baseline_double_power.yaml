@@ -1,0 +1,33 @@
+# Paper Fig. 7 / Table 4 row 2: rapid double power reaching law + observer.
+# Run it: wmr_bringup baseline_double_power   (ROS nodes, lockstep)   or   wmr_paper --scenario baseline_double_power   (offline)
+# Paper Section 5.1: desired start pose (3, 1, 1), actual (2, 1, 2) -- an error of (-1, 0, +1)
+# applied here to the reference's start; slip 0.4 on both sides from 20 s; a +-0.05 perturbation
+# from 32 s to 35 s (seeded sine, see wmr_slip_control/core/slip.py).
+reference_generator:
+  ros__parameters:
+    use_sim_time: true
+    time_origin: clock_zero
+    trajectory: {kind: circle, speed: 1.8, yaw_rate: 1.2, start_x: 3.0, start_y: 1.0, start_yaw: 1.0}
+slip_observer:
+  ros__parameters:
+    use_sim_time: true
+    sync_tolerance: 0.0       # lockstep: /odom and /joint_states carry equal stamps
+bag_recorder:
+  ros__parameters:
+    use_sim_time: true
+tracker:
+  ros__parameters:
+    use_sim_time: true
+    sync: exact               # lockstep: act only on the reference and estimate of the same stamp
+    gains: {preset: consistent}
+    reaching_law: double_power
+skid_steer_sim:
+  ros__parameters:
+    initial_pose: {x: 2.0, y: 1.0, yaw: 2.0}
+    slip:
+      step_times: [20.0]
+      step_left: [0.4]
+      step_right: [0.4]
+      step_sigma: [0.0]
+      perturbation: {start: 32.0, end: 35.0, amplitude: 0.05, frequency: 1.0, seed: 7}
+    duration: 40.0

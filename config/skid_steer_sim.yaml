@@ -1,0 +1,42 @@
+# skid_steer_sim: the simulated four-wheel skid-steer base. Publishes /odom, /joint_states,
+# /sim/slip_truth, /clock and /sim/done; reads /wheel_cmd. Every parameter: docs/parameters.md.
+skid_steer_sim:
+  ros__parameters:
+    robot:
+      wheel_radius: 0.05    # m
+      track_width: 0.2      # m
+      wheelbase: 0.2        # m
+    limits:
+      max_wheel_speed: 150.0    # rad/s
+      max_wheel_accel: 600.0    # rad/s^2
+      motor_time_constant: 0.0  # s
+    initial_pose: {x: 0.0, y: 0.0, yaw: 0.0}
+    slip:
+      step_times: []
+      step_left: []
+      step_right: []
+      step_sigma: []
+      perturbation: {start: 32.0, end: 35.0, amplitude: 0.0, frequency: 1.0, seed: 0}
+      patches:
+        center_x: []
+        center_y: []
+        radius: []
+        longitudinal: []
+        lateral: []
+        edge_width: 0.05
+    noise: {position_std: 0.0, yaw_std: 0.0, speed_std: 0.0, yaw_rate_std: 0.0, encoder_std: 0.0, seed: 0}
+    control_period: 0.01    # s (100 Hz)
+    duration: 40.0          # s
+    max_substep: 0.001      # s
+    lockstep: true
+    lockstep_timeout: 2.0   # s (wall clock)
+    realtime_factor: 1.0    # without lockstep
+    publish_clock: true
+    startup:
+      wait_for: ["/odom:3", "/joint_states:2", "/reference:2", "/slip_estimate:2", "/wheel_cmd:2"]
+      command_publishers: 1
+      timeout: 30.0         # s
+      settle_time: 0.5      # s
+    joints: [front_left_wheel_joint, rear_left_wheel_joint, front_right_wheel_joint, rear_right_wheel_joint]
+    odom_frame: odom
+    base_frame: base_link

@@ -1,0 +1,168 @@
+"""Fuzzy self-tuning PID tracker, the paper's fourth baseline (Section 5.2).
+
+The paper gives no rules, so this is a conventional design, documented in docs/fuzzy_pid.md.
+
+Structure (Kanayama error, no slip compensation: the paper's point is that fuzzy rules alone
+cannot identify slip):
+
+* longitudinal channel on ``e_x = x_e``:  ``v = v_r cos(theta_e) + PID_x(e_x)``
+* heading channel on ``e_h = theta_e + c_y y_e``:  ``omega = omega_r + PID_h(e_h)``
+
+Each PID's gains are scheduled every step by a zero-order Sugeno fuzzy system whose inputs are
+the normalised error ``E = e / e_scale`` and error rate ``EC = e' / rate_scale`` (clipped to
+[-1, 1]), each with three triangular sets N, Z, P (peaks at -1, 0, 1, which sum to one). The nine
+rules give increments dKp, dKi, dKd in {-1, 0, +1} (N, Z, P) and
+``K = K0 (1 + tuning_range * dK)``:
+
+=========  ==============  ==============  ==============
+E \\ EC     N               Z               P
+=========  ==============  ==============  ==============
+N          P / N / N       P / N / Z       N / N / P
+Z          Z / Z / P       N / P / Z       Z / Z / P
+P          N / N / P       P / N / Z       P / N / N
+=========  ==============  ==============  ==============
+
+(each cell dKp / dKi / dKd). Rationale: when the error is large and growing (E and EC of the
+same sign) raise Kp and lower Kd so the proportional action dominates; when it is large but
+already shrinking (opposite signs) lower Kp and raise Kd to brake before overshoot; near zero
+lower Kp and raise Ki to remove the offset; whenever the error is large lower Ki (anti-windup).
+The integrals are clamped to ``+-integral_limit``; the error rate is a first-order filtered
+difference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .geometry import Pose2D
+from .kinematics import BodyTwist, Slip, WheelSpeeds
+from .tracker import TrackerOutput, WheelMapping, map_to_wheels, tracking_error
+from .trajectories import ReferenceSample
+
+_N, _Z, _P = -1.0, 0.0, 1.0
+RULES: tuple[tuple[tuple[float, float, float], ...], ...] = (
+    ((_P, _N, _N), (_P, _N, _Z), (_N, _N, _P)),
+    ((_Z, _Z, _P), (_N, _P, _Z), (_Z, _Z, _P)),
+    ((_N, _N, _P), (_P, _N, _Z), (_P, _N, _N)),
+)
+"""RULES[E][EC] = (dKp, dKi, dKd) with sets indexed N = 0, Z = 1, P = 2."""
+
+
+def memberships(value: float) -> tuple[float, float, float]:
+    """Degrees of N, Z, P for a normalised input (clipped to [-1, 1]); they sum to 1."""
+    x = min(max(value, -1.0), 1.0)
+    if x < 0.0:
+        return -x, 1.0 + x, 0.0
+    return 0.0, 1.0 - x, x
+
+
+def gain_increments(error: float, rate: float) -> tuple[float, float, float]:
+    """Weighted-average (dKp, dKi, dKd) of the nine rules for normalised inputs."""
+    e_sets = memberships(error)
+    r_sets = memberships(rate)
+    totals = [0.0, 0.0, 0.0]
+    for i, e_degree in enumerate(e_sets):
+        if e_degree == 0.0:
+            continue
+        for j, r_degree in enumerate(r_sets):
+            weight = e_degree * r_degree
+            if weight == 0.0:
+                continue
+            for k, increment in enumerate(RULES[i][j]):
+                totals[k] += weight * increment
+    return totals[0], totals[1], totals[2]
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Base gains of one channel and the scales that normalise its fuzzy inputs."""
+
+    kp: float
+    ki: float
+    kd: float
+    error_scale: float
+    rate_scale: float
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "kd"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"fuzzy PID {name} must be >= 0, got {value!r}")
+        for name in ("error_scale", "rate_scale"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"fuzzy PID {name} must be > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class FuzzyPidConfig:
+    """Gains of the two channels; ``lateral_weight`` is c_y (rad/m); ``tuning_range`` is the
+    largest relative gain change the rules may make; ``rate_filter`` is the time constant (s)
+    of the error-rate filter."""
+
+    longitudinal: PidGains = PidGains(kp=2.0, ki=0.5, kd=0.1, error_scale=1.0, rate_scale=2.0)
+    heading: PidGains = PidGains(kp=3.0, ki=0.5, kd=0.1, error_scale=1.0, rate_scale=2.0)
+    lateral_weight: float = 2.0
+    tuning_range: float = 0.5
+    integral_limit: float = 1.0
+    rate_filter: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.lateral_weight) and self.lateral_weight >= 0.0):
+            raise ValueError(f"lateral_weight must be >= 0, got {self.lateral_weight!r}")
+        if not (0.0 <= self.tuning_range < 1.0):
+            raise ValueError(f"tuning_range must lie in [0, 1), got {self.tuning_range!r}")
+        for name in ("integral_limit", "rate_filter"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+class _FuzzyPidChannel:
+    __slots__ = ("gains", "config", "integral", "rate", "last_error")
+
+    def __init__(self, gains: PidGains, config: FuzzyPidConfig) -> None:
+        self.gains = gains
+        self.config = config
+        self.integral = 0.0
+        self.rate = 0.0
+        self.last_error: float | None = None
+
+    def update(self, error: float, dt: float) -> float:
+        g = self.gains
+        if self.last_error is not None and dt > 0.0:
+            a = dt / (self.config.rate_filter + dt)
+            self.rate += a * ((error - self.last_error) / dt - self.rate)
+        self.last_error = error
+        limit = self.config.integral_limit
+        self.integral = min(max(self.integral + error * dt, -limit), limit)
+        d_kp, d_ki, d_kd = gain_increments(error / g.error_scale, self.rate / g.rate_scale)
+        span = self.config.tuning_range
+        return (g.kp * (1.0 + span * d_kp) * error + g.ki * (1.0 + span * d_ki) * self.integral
+                + g.kd * (1.0 + span * d_kd) * self.rate)
+
+
+class FuzzyPidTracker:
+    """Tracker with the same interface as :class:`~.tracker.SlidingModeTracker`."""
+
+    def __init__(self, config: FuzzyPidConfig, mapping: WheelMapping) -> None:
+        self.config = config
+        self.mapping = mapping
+        self.reset()
+
+    def reset(self, previous: WheelSpeeds | None = None) -> None:
+        """Clear the integrators and filters; optionally set the previous command."""
+        self._longitudinal = _FuzzyPidChannel(self.config.longitudinal, self.config)
+        self._heading = _FuzzyPidChannel(self.config.heading, self.config)
+        self._previous = previous
+
+    def update(self, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None, dt: float) -> TrackerOutput:
+        slip = self.mapping.slip_used(estimate)
+        error = tracking_error(pose, reference, slip.sigma)
+        v = reference.v * math.cos(error.yaw) + self._longitudinal.update(error.x, dt)
+        omega = reference.omega + self._heading.update(error.yaw + self.config.lateral_weight * error.y, dt)
+        demanded = BodyTwist(v, omega)
+        wheels, twist, report = map_to_wheels(demanded, slip, self.mapping, self._previous, dt)
+        self._previous = wheels
+        return TrackerOutput(wheels, twist, demanded, error, (math.nan, math.nan), slip, report)

@@ -1,0 +1,204 @@
+"""Sliding-mode trajectory tracker under slip (paper Eq. 29, 35-39).
+
+Tracking error in the paper's slip-aware frame (Eq. 29), with ``dx = x_r - x``, ``dy = y_r - y``:
+
+.. math::
+
+    x_e = (\\cos\\theta + \\sigma\\sin\\theta)\\,dx + (\\sin\\theta - \\sigma\\cos\\theta)\\,dy \\\\
+    y_e = (-\\sin\\theta + \\sigma\\cos\\theta)\\,dx + (\\cos\\theta + \\sigma\\sin\\theta)\\,dy \\\\
+    \\theta_e = \\operatorname{wrap}(\\theta_r - \\theta)
+
+Sliding surfaces (Eq. 36): ``s4 = theta_e``, ``s5 = n1 x_e - n2 omega_r y_e``. Imposing
+``ds4/dt = -R1(s4)`` and ``ds5/dt = -R2(s5)`` on the error dynamics (Eq. 30) with ``s4 = 0``
+gives the control law (Eq. 38-39; derivation in docs/derivations.md):
+
+.. math::
+
+    \\omega = \\omega_r + R_1(s_4) \\\\
+    v = v_r + \\frac{y_e \\omega_r}{1 + \\sigma^2}
+          + \\frac{n_2 \\omega_r^2 x_e + R_2(s_5)}{n_1 (1 + \\sigma^2)}
+
+The twist is mapped to wheel speeds by the slip-compensated inverse kinematics (Eq. 35) and
+then limited by :mod:`.limits`, which keeps the curvature.
+
+Extension (not in the paper, off by default): ``lateral_gain`` k_y adds ``k_y v_r y_e`` to omega,
+Kanayama's lateral feedback. The paper's law acts on y_e only through ``omega_r`` (in s5 and
+in v), so where the reference is straight (``omega_r = 0``) a lateral offset is never removed:
+``dy_e/dt = -x_e omega + v_r sin(theta_e)`` and both terms are driven to zero independently of
+y_e. The figure 8 starts at such a point (docs/reproduction.md measures both).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from .geometry import Pose2D, wrap_angle
+from .kinematics import (
+    DEFAULT_MIN_TRACTION,
+    NO_SLIP,
+    BodyTwist,
+    SkidSteerGeometry,
+    Slip,
+    WheelSpeeds,
+    compensated_forward_kinematics,
+    inverse_kinematics,
+)
+from .limits import LimitReport, WheelCommandLimits, limit_wheel_command
+from .reaching import ReachingLaw
+from .trajectories import ReferenceSample
+
+
+class ControlDivergenceError(ArithmeticError):
+    """The control law's output is not a finite number (the loop has diverged)."""
+
+
+class TrackingError(NamedTuple):
+    """Pose error in the robot's slip-aware frame: x_e, y_e (m), theta_e (rad)."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def tracking_error(pose: Pose2D, reference: ReferenceSample, sigma: float = 0.0) -> TrackingError:
+    """Paper Eq. 29; with ``sigma = 0`` this is the usual Kanayama error."""
+    dx = reference.x - pose.x
+    dy = reference.y - pose.y
+    c = math.cos(pose.yaw)
+    s = math.sin(pose.yaw)
+    return TrackingError(
+        (c + sigma * s) * dx + (s - sigma * c) * dy,
+        (-s + sigma * c) * dx + (c + sigma * s) * dy,
+        wrap_angle(reference.yaw - pose.yaw),
+    )
+
+
+@dataclass(frozen=True)
+class SlidingModeGains:
+    """Reaching laws for the two surfaces, the surface weights n1, n2 (> 0) and the optional
+    lateral feedback gain k_y (1/m^2, 0 for the paper's law)."""
+
+    heading_law: ReachingLaw
+    position_law: ReachingLaw
+    n1: float
+    n2: float
+    lateral_gain: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("n1", "n2"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"sliding surface {name} must be positive, got {value!r}")
+        if not (math.isfinite(self.lateral_gain) and self.lateral_gain >= 0.0):
+            raise ValueError(f"lateral_gain must be >= 0, got {self.lateral_gain!r}")
+
+
+def sliding_surfaces(error: TrackingError, omega_r: float, gains: SlidingModeGains) -> tuple[float, float]:
+    """``(s4, s5) = (theta_e, n1 x_e - n2 omega_r y_e)`` (Eq. 36)."""
+    return error.yaw, gains.n1 * error.x - gains.n2 * omega_r * error.y
+
+
+def sliding_mode_twist(
+    error: TrackingError, reference: ReferenceSample, sigma: float, gains: SlidingModeGains
+) -> tuple[BodyTwist, float, float]:
+    """The control law (Eq. 38-39, plus the optional lateral term): the demanded body twist and
+    the surfaces ``s4, s5``."""
+    s4, s5 = sliding_surfaces(error, reference.omega, gains)
+    lateral = 1.0 + sigma * sigma
+    omega = reference.omega + gains.heading_law(s4) + gains.lateral_gain * reference.v * error.y
+    v = (reference.v + error.y * reference.omega / lateral
+         + (gains.n2 * reference.omega * reference.omega * error.x + gains.position_law(s5))
+         / (gains.n1 * lateral))
+    return BodyTwist(v, omega), s4, s5
+
+
+@dataclass(frozen=True)
+class WheelMapping:
+    """How a tracker turns a twist into wheel commands.
+
+    Attributes:
+        geometry: for the inverse kinematics.
+        limits: command saturation.
+        slip_compensation: use the slip estimate in Eq. 35 and in the law (False: the
+            "without slip compensation" baseline, slip taken as zero).
+        min_traction: lower bound of ``1 - s_hat`` in Eq. 35.
+    """
+
+    geometry: SkidSteerGeometry = SkidSteerGeometry()
+    limits: WheelCommandLimits = WheelCommandLimits()
+    slip_compensation: bool = True
+    min_traction: float = DEFAULT_MIN_TRACTION
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.min_traction <= 1.0):
+            raise ValueError(f"min_traction must lie in (0, 1], got {self.min_traction!r}")
+
+    def slip_used(self, estimate: Slip | None) -> Slip:
+        """The slip the controller acts on: the estimate, or none without compensation."""
+        if estimate is None or not self.slip_compensation:
+            return NO_SLIP
+        return estimate
+
+
+class TrackerOutput(NamedTuple):
+    """One control step's result.
+
+    ``wheels`` (rad/s per side) is what to send; ``twist`` is the body twist those wheels give
+    under the slip used; ``demanded`` is the law's twist before saturation; ``surfaces`` is
+    ``(s4, s5)`` for sliding-mode trackers and ``(nan, nan)`` otherwise.
+    """
+
+    wheels: WheelSpeeds
+    twist: BodyTwist
+    demanded: BodyTwist
+    error: TrackingError
+    surfaces: tuple[float, float]
+    slip_used: Slip
+    limits: LimitReport
+
+
+def map_to_wheels(
+    demanded: BodyTwist,
+    slip: Slip,
+    mapping: WheelMapping,
+    previous: WheelSpeeds | None,
+    dt: float,
+) -> tuple[WheelSpeeds, BodyTwist, LimitReport]:
+    """Eq. 35 then curvature-keeping saturation; returns the wheels, the twist they give under
+    ``slip`` and the limit report."""
+    raw = inverse_kinematics(demanded, slip, mapping.geometry, mapping.min_traction)
+    wheels, report = limit_wheel_command(raw, previous, mapping.limits, dt)
+    if not report.saturated:
+        return wheels, demanded, report
+    return wheels, compensated_forward_kinematics(wheels, slip, mapping.geometry, mapping.min_traction), report
+
+
+class SlidingModeTracker:
+    """The paper's tracker with any reaching law; keeps the previous command for the
+    acceleration limit."""
+
+    def __init__(self, gains: SlidingModeGains, mapping: WheelMapping) -> None:
+        self.gains = gains
+        self.mapping = mapping
+        self._previous: WheelSpeeds | None = None
+
+    def reset(self, previous: WheelSpeeds | None = None) -> None:
+        """Forget the previous command (or set it, e.g. to zero after a stop)."""
+        self._previous = previous
+
+    def update(self, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None, dt: float) -> TrackerOutput:
+        """One control step of length ``dt`` (s) from the measured pose, the reference and the
+        slip estimate (``None`` when there is none: no compensation)."""
+        slip = self.mapping.slip_used(estimate)
+        error = tracking_error(pose, reference, slip.sigma)
+        try:
+            demanded, s4, s5 = sliding_mode_twist(error, reference, slip.sigma, self.gains)
+        except OverflowError as exc:
+            raise ControlDivergenceError(f"control law overflowed at tracking error {error}") from exc
+        if not (math.isfinite(demanded.v) and math.isfinite(demanded.omega)):
+            raise ControlDivergenceError(f"control law gave {demanded} at tracking error {error}")
+        wheels, twist, report = map_to_wheels(demanded, slip, self.mapping, self._previous, dt)
+        self._previous = wheels
+        return TrackerOutput(wheels, twist, demanded, error, (s4, s5), slip, report)

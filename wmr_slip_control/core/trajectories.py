@@ -1,0 +1,277 @@
+"""Reference trajectories: pose, forward speed v_r and yaw rate omega_r at time t.
+
+Every trajectory is a planar parametric curve p(t) = (x(t), y(t)) with analytic first and
+second derivatives. The reference follows the tangent:
+
+.. math::
+
+    \\theta_r = \\operatorname{atan2}(\\dot y, \\dot x), \\quad
+    v_r = \\sqrt{\\dot x^2 + \\dot y^2}, \\quad
+    \\omega_r = \\frac{\\dot x \\ddot y - \\dot y \\ddot x}{\\dot x^2 + \\dot y^2}
+
+The heading is continuous in t (no jump at +-pi): it is unwrapped along a fixed time grid,
+so ``sample(t)`` depends on t alone, not on the order of calls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+from .geometry import wrap_angle
+
+Vector2Fn = Callable[[float], tuple[float, float]]
+
+HEADING_GRID_STEP = 0.01
+"""Seconds between the points along which the heading is unwrapped; the tangent must turn
+by less than a quarter turn within one step (checked)."""
+
+MIN_REFERENCE_SPEED = 1e-9
+"""Below this speed (m/s) the tangent, hence the reference heading, is undefined."""
+
+
+class ReferenceSample(NamedTuple):
+    """Reference state at one instant: pose in ``odom`` (m, m, rad), v_r (m/s), omega_r (rad/s)."""
+
+    x: float
+    y: float
+    yaw: float
+    v: float
+    omega: float
+
+
+class TrajectoryError(ValueError):
+    """A trajectory that cannot be followed as a reference (bad parameters, stops, cusps)."""
+
+
+class ParametricTrajectory:
+    """A reference from a curve with analytic derivatives.
+
+    Args:
+        position: t -> (x, y) in metres.
+        velocity: t -> (dx/dt, dy/dt) in m/s.
+        acceleration: t -> (d2x/dt2, d2y/dt2) in m/s^2.
+        name: label for logs.
+    """
+
+    def __init__(
+        self,
+        position: Vector2Fn,
+        velocity: Vector2Fn,
+        acceleration: Vector2Fn,
+        name: str = "parametric",
+    ) -> None:
+        self.position = position
+        self.velocity = velocity
+        self.acceleration = acceleration
+        self.name = name
+        self._grid_heading: list[float] = [self._tangent_angle(0.0)]
+
+    def _tangent_angle(self, t: float) -> float:
+        dx, dy = self.velocity(t)
+        if math.hypot(dx, dy) < MIN_REFERENCE_SPEED:
+            raise TrajectoryError(f"{self.name}: reference speed is zero at t={t:.6g} s, heading undefined")
+        return math.atan2(dy, dx)
+
+    def _heading_at_grid(self, index: int) -> float:
+        grid = self._grid_heading
+        while len(grid) <= index:
+            t_next = len(grid) * HEADING_GRID_STEP
+            turn = wrap_angle(self._tangent_angle(t_next) - grid[-1])
+            if abs(turn) > 0.5 * math.pi:
+                raise TrajectoryError(
+                    f"{self.name}: tangent turns {turn:.3f} rad within {HEADING_GRID_STEP} s "
+                    f"near t={t_next:.3f} s (cusp or reversal)"
+                )
+            grid.append(grid[-1] + turn)
+        return grid[index]
+
+    def heading(self, t: float) -> float:
+        """Continuous reference heading in radians."""
+        anchor = self._heading_at_grid(int(t // HEADING_GRID_STEP))
+        return anchor + wrap_angle(self._tangent_angle(t) - anchor)
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time ``t`` (seconds since the trajectory start, t >= 0)."""
+        if not (math.isfinite(t) and t >= 0.0):
+            raise TrajectoryError(f"{self.name}: reference time must be finite and >= 0, got {t!r}")
+        x, y = self.position(t)
+        dx, dy = self.velocity(t)
+        ddx, ddy = self.acceleration(t)
+        speed_sq = dx * dx + dy * dy
+        return ReferenceSample(
+            x, y, self.heading(t), math.sqrt(speed_sq), (dx * ddy - dy * ddx) / speed_sq
+        )
+
+
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise TrajectoryError(f"{name} must be positive and finite, got {value!r}")
+
+
+def _finite(name: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise TrajectoryError(f"{name} must be finite, got {value!r}")
+
+
+def circle(
+    speed: float, yaw_rate: float, start_x: float = 0.0, start_y: float = 0.0, start_yaw: float = 0.0
+) -> ParametricTrajectory:
+    """A circle of radius ``speed / |yaw_rate|`` that starts at the given pose, tangent to it.
+
+    The paper prints ``x_r = cos(w t), y_r = sin(w t), theta_r = w t`` with v_r = 1.8 m/s and
+    w_r = 1.2 rad/s; radius 1 and that heading contradict v_r / w_r = 1.5 m and the tangent, so
+    the consistent reading (docs/paper-notes.md §6) is used: radius v_r / w_r, tangent heading.
+    ``yaw_rate > 0`` turns left (counter-clockwise).
+    """
+    _positive("circle speed", speed)
+    _finite("circle yaw_rate", yaw_rate)
+    if yaw_rate == 0.0:
+        raise TrajectoryError("circle yaw_rate must be non-zero (use a line)")
+    for name, value in (("start_x", start_x), ("start_y", start_y), ("start_yaw", start_yaw)):
+        _finite(f"circle {name}", value)
+    radius = speed / abs(yaw_rate)
+    turn = math.copysign(1.0, yaw_rate)
+    cx = start_x - turn * radius * math.sin(start_yaw)
+    cy = start_y + turn * radius * math.cos(start_yaw)
+    phase = math.atan2(start_y - cy, start_x - cx)
+    w = yaw_rate
+
+    def position(t: float) -> tuple[float, float]:
+        a = phase + w * t
+        return cx + radius * math.cos(a), cy + radius * math.sin(a)
+
+    def velocity(t: float) -> tuple[float, float]:
+        a = phase + w * t
+        return -radius * w * math.sin(a), radius * w * math.cos(a)
+
+    def acceleration(t: float) -> tuple[float, float]:
+        a = phase + w * t
+        return -radius * w * w * math.cos(a), -radius * w * w * math.sin(a)
+
+    return ParametricTrajectory(position, velocity, acceleration, name="circle")
+
+
+def lissajous(
+    amplitude_x: float,
+    amplitude_y: float,
+    frequency_x: float,
+    frequency_y: float,
+    phase_x: float = 0.0,
+    phase_y: float = 0.0,
+    origin_x: float = 0.0,
+    origin_y: float = 0.0,
+    name: str = "lissajous",
+) -> ParametricTrajectory:
+    """``x = x0 + A_x sin(f_x t + phi_x)``, ``y = y0 + A_y sin(f_y t + phi_y)`` (f in rad/s)."""
+    for label, value in (("amplitude_x", amplitude_x), ("amplitude_y", amplitude_y),
+                         ("frequency_x", frequency_x), ("frequency_y", frequency_y)):
+        _positive(f"{name} {label}", value)
+    for label, value in (("phase_x", phase_x), ("phase_y", phase_y),
+                         ("origin_x", origin_x), ("origin_y", origin_y)):
+        _finite(f"{name} {label}", value)
+    ax, ay, fx, fy = amplitude_x, amplitude_y, frequency_x, frequency_y
+
+    def position(t: float) -> tuple[float, float]:
+        return origin_x + ax * math.sin(fx * t + phase_x), origin_y + ay * math.sin(fy * t + phase_y)
+
+    def velocity(t: float) -> tuple[float, float]:
+        return ax * fx * math.cos(fx * t + phase_x), ay * fy * math.cos(fy * t + phase_y)
+
+    def acceleration(t: float) -> tuple[float, float]:
+        return (-ax * fx * fx * math.sin(fx * t + phase_x),
+                -ay * fy * fy * math.sin(fy * t + phase_y))
+
+    return ParametricTrajectory(position, velocity, acceleration, name=name)
+
+
+def sine(
+    speed_x: float = 1.0,
+    amplitude: float = 1.0,
+    wavelength: float = 2.0 * math.pi,
+    origin_x: float = 0.0,
+    origin_y: float = 0.0,
+) -> ParametricTrajectory:
+    """The paper's sine: ``x = t``, ``y = sin t`` generalised to ``x = x0 + c t``,
+    ``y = y0 + A sin(2 pi c t / wavelength)``.
+
+    The paper's ``theta_r = w_r t`` for this curve is not its tangent; the tangent is used.
+    """
+    for label, value in (("speed_x", speed_x), ("amplitude", amplitude), ("wavelength", wavelength)):
+        _positive(f"sine {label}", value)
+    k = 2.0 * math.pi * speed_x / wavelength
+
+    def position(t: float) -> tuple[float, float]:
+        return origin_x + speed_x * t, origin_y + amplitude * math.sin(k * t)
+
+    def velocity(t: float) -> tuple[float, float]:
+        return speed_x, amplitude * k * math.cos(k * t)
+
+    def acceleration(t: float) -> tuple[float, float]:
+        return 0.0, -amplitude * k * k * math.sin(k * t)
+
+    return ParametricTrajectory(position, velocity, acceleration, name="sine")
+
+
+def line(speed: float, start_x: float = 0.0, start_y: float = 0.0, start_yaw: float = 0.0) -> ParametricTrajectory:
+    """A straight line at constant speed from the start pose (omega_r = 0 throughout)."""
+    _positive("line speed", speed)
+    vx = speed * math.cos(start_yaw)
+    vy = speed * math.sin(start_yaw)
+
+    def position(t: float) -> tuple[float, float]:
+        return start_x + vx * t, start_y + vy * t
+
+    def velocity(t: float) -> tuple[float, float]:
+        return vx, vy
+
+    def acceleration(t: float) -> tuple[float, float]:
+        return 0.0, 0.0
+
+    return ParametricTrajectory(position, velocity, acceleration, name="line")
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """A trajectory by name and parameters, as it appears in a params file.
+
+    ``kind`` is one of :data:`TRAJECTORY_KINDS`; unused fields are ignored for a kind.
+    ``figure8`` is the paper's ``x = 30 sin(t/10)``, ``y = 30 sin(t/20)``: a Lissajous curve whose
+    y frequency is half of ``frequency_x`` (``frequency_y`` is ignored); ``sine`` moves along x at
+    ``speed``; ``start_x``/``start_y`` are the circle's and line's start and the other curves' origin.
+    """
+
+    kind: str = "circle"
+    speed: float = 1.8
+    yaw_rate: float = 1.2
+    start_x: float = 0.0
+    start_y: float = 0.0
+    start_yaw: float = 0.0
+    amplitude_x: float = 30.0
+    amplitude_y: float = 30.0
+    frequency_x: float = 0.1
+    frequency_y: float = 0.05
+    phase_x: float = 0.0
+    phase_y: float = 0.0
+    amplitude: float = 1.0
+    wavelength: float = 2.0 * math.pi
+
+    def build(self) -> ParametricTrajectory:
+        """The trajectory this spec describes; :class:`TrajectoryError` names a bad field."""
+        if self.kind == "circle":
+            return circle(self.speed, self.yaw_rate, self.start_x, self.start_y, self.start_yaw)
+        if self.kind == "figure8":
+            return lissajous(self.amplitude_x, self.amplitude_y, self.frequency_x, 0.5 * self.frequency_x,
+                             self.phase_x, self.phase_y, self.start_x, self.start_y, name="figure8")
+        if self.kind == "lissajous":
+            return lissajous(self.amplitude_x, self.amplitude_y, self.frequency_x, self.frequency_y,
+                             self.phase_x, self.phase_y, self.start_x, self.start_y)
+        if self.kind == "sine":
+            return sine(self.speed, self.amplitude, self.wavelength, self.start_x, self.start_y)
+        if self.kind == "line":
+            return line(self.speed, self.start_x, self.start_y, self.start_yaw)
+        raise TrajectoryError(f"unknown trajectory kind {self.kind!r}; expected one of {TRAJECTORY_KINDS}")
+
+
+TRAJECTORY_KINDS = ("circle", "figure8", "sine", "line", "lissajous")

@@ -1,0 +1,88 @@
+"""Reading ROS 2 params files without ROS, the way ``--params-file`` applies them.
+
+A params file maps node names to ``ros__parameters``; nested mappings are dotted names::
+
+    tracker:
+      ros__parameters:
+        limits:
+          max_wheel_speed: 80.0      # -> "limits.max_wheel_speed"
+
+For one node, the sections that apply are ``/**`` (or ``**``) and the node's own name (with
+or without a leading ``/``); within a file the node's own section wins over the wildcard, and
+a later file wins over an earlier one, as with several ``--params-file`` arguments.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from .spec import ParameterError
+
+WILDCARDS = ("/**", "**")
+
+
+def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any], source: str) -> None:
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            _flatten(name + ".", value, out, source)
+        else:
+            out[name] = value
+
+
+def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
+    """Node section name -> flat {dotted name: value} for one file.
+
+    Raises:
+        ParameterError: unreadable file, or not in the params-file layout.
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"cannot read params file {path}: {exc.strerror}") from exc
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ParameterError(f"params file {path} is not valid YAML{where}") from exc
+    if document is None:
+        return {}
+    if not isinstance(document, Mapping):
+        raise ParameterError(f"params file {path}: expected node names at the top level")
+    sections: dict[str, dict[str, Any]] = {}
+    for node, body in document.items():
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise ParameterError(f"params file {path}: section {node!r} has no ros__parameters")
+        params = body["ros__parameters"]
+        flat: dict[str, Any] = {}
+        if params:
+            if not isinstance(params, Mapping):
+                raise ParameterError(f"params file {path}: {node}.ros__parameters must be a mapping")
+            _flatten("", params, flat, str(path))
+        sections[str(node)] = flat
+    return sections
+
+
+def node_overrides(paths: Sequence[Path], node: str) -> dict[str, Any]:
+    """The parameter values ``--params-file path ...`` would give node ``node``."""
+    merged: dict[str, Any] = {}
+    own_names = (node, "/" + node)
+    for path in paths:
+        sections = read_params_file(path)
+        for key in WILDCARDS:
+            merged.update(sections.get(key, {}))
+        for key in own_names:
+            merged.update(sections.get(key, {}))
+    return merged
+
+
+def nodes_in(paths: Sequence[Path]) -> set[str]:
+    """Node names with their own section in any of the files."""
+    names: set[str] = set()
+    for path in paths:
+        names.update(key.lstrip("/") for key in read_params_file(path) if key not in WILDCARDS)
+    return names

@@ -1,0 +1,132 @@
+"""Scenarios: the params files of a run, read into a core :class:`~..core.simulator.Scenario`.
+
+A scenario file (``config/scenarios/*.yaml``) is an ordinary ROS params file with a section per
+node. Node ``X`` of a run gets ``config/X.yaml`` and then the scenario file, exactly the two
+``--params-file`` arguments ``wmr_bringup`` passes it, so the offline simulator and the ROS
+nodes see the same values.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..core.metrics import Window
+from ..core.simulator import Scenario
+from ..core.slip import SlipField
+from .files import node_overrides
+from .schemas import (
+    REFERENCE_GENERATOR,
+    SKID_STEER_SIM,
+    SLIP_OBSERVER,
+    TRACKER,
+    controller_spec,
+    observer_config,
+    plant_config,
+    seconds_to_ns,
+    slip_field,
+    trajectory_spec,
+)
+from .spec import NodeSchema, ParameterError
+
+PACKAGE = "wmr_slip_control"
+SIMULATED_NODES = (REFERENCE_GENERATOR, SLIP_OBSERVER, TRACKER, SKID_STEER_SIM)
+WINDOW_AFTER_PERTURBATION = 2.0
+"""Seconds after the perturbation's end that still belong to its evaluation window."""
+
+
+def config_dir() -> Path:
+    """The package's ``config/``: the source tree's, or ``share/wmr_slip_control/config`` of an
+    install (colcon or pip)."""
+    source = Path(__file__).resolve().parents[2] / "config"
+    if (source / "scenarios").is_dir():
+        return source
+    for prefix in (Path(sys.prefix), *map(Path, _ament_prefixes())):
+        installed = prefix / "share" / PACKAGE / "config"
+        if installed.is_dir():
+            return installed
+    raise ParameterError(f"cannot find the {PACKAGE} config directory (looked beside the sources and in share/)")
+
+
+def _ament_prefixes() -> list[str]:
+    return [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A scenario given as a path, or by name (``paper_circle``) from ``config/scenarios``."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml"):
+        if not candidate.is_file():
+            raise ParameterError(f"scenario file {candidate} does not exist")
+        return candidate
+    named = config_dir() / "scenarios" / f"{name_or_path}.yaml"
+    if not named.is_file():
+        available = ", ".join(sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml")))
+        raise ParameterError(f"unknown scenario {name_or_path!r}; available: {available}")
+    return named
+
+
+def node_files(node: str, scenario: Path, extra: Sequence[Path] = ()) -> list[Path]:
+    """The ``--params-file`` list of ``node`` in a run of ``scenario``."""
+    return [config_dir() / f"{node}.yaml", scenario, *extra]
+
+
+ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service")
+"""Parameters every rclpy node has; they mean nothing offline."""
+
+
+def node_values(schema: NodeSchema, scenario: Path, extra: Sequence[Path] = ()) -> dict[str, Any]:
+    """The resolved parameters of ``schema.node`` in a run of ``scenario``."""
+    files = node_files(schema.node, scenario, extra)
+    overrides = {name: value for name, value in node_overrides(files, schema.node).items()
+                 if name not in ROS_BUILTIN_PARAMETERS and not name.startswith("qos_overrides.")}
+    return schema.resolve(overrides, source=", ".join(map(str, files)))
+
+
+def default_windows(field: SlipField, duration: float) -> tuple[Window, ...]:
+    """Evaluation windows: the initial transient before any slip event, the time after the first
+    slip step, the perturbation (with a margin to recover), and the whole run."""
+    steps = field.schedule.steps
+    perturbation = field.schedule.perturbation
+    events = [step.time for step in steps if step.time > 0.0]
+    if perturbation is not None:
+        events.append(perturbation.start)
+    first_event = min([*events, duration])
+    windows = [Window("transient", 0.0, first_event)]
+    onsets = [step.time for step in steps if 0.0 < step.time < duration]
+    if onsets:
+        next_event = min([e for e in events if e > onsets[0]] + [duration])
+        windows.append(Window("after_onset", onsets[0], next_event))
+    if perturbation is not None and perturbation.start < duration:
+        windows.append(Window("perturbation", perturbation.start,
+                              min(duration, perturbation.end + WINDOW_AFTER_PERTURBATION)))
+    windows.append(Window("whole", 0.0, duration))
+    return tuple(windows)
+
+
+def load_scenario(name_or_path: str, extra: Sequence[Path] = ()) -> Scenario:
+    """Read a scenario (by name or path) the way a ROS run of it would see its parameters.
+
+    Raises:
+        ParameterError: with a one-line message naming the node and parameter at fault.
+    """
+    path = scenario_path(name_or_path)
+    values = {schema.node: node_values(schema, path, extra) for schema in SIMULATED_NODES}
+    sim = values[SKID_STEER_SIM.node]
+    field = slip_field(sim)
+    try:
+        return Scenario(
+            name=path.stem,
+            trajectory=trajectory_spec(values[REFERENCE_GENERATOR.node]),
+            plant=plant_config(sim),
+            slip=field,
+            observer=observer_config(values[SLIP_OBSERVER.node]),
+            controller=controller_spec(values[TRACKER.node]),
+            control_period_ns=seconds_to_ns(sim["control_period"]),
+            duration_ns=seconds_to_ns(sim["duration"]),
+            windows=default_windows(field, sim["duration"]),
+        )
+    except ValueError as exc:
+        raise ParameterError(f"scenario {path.stem}: {exc}") from exc

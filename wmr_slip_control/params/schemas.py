@@ -1,0 +1,469 @@
+"""The parameters of every node, and how they become core configurations.
+
+This module is the single place where a parameter is declared (name, type, default, unit,
+range, description). ``docs/parameters.md`` is generated from it (``wmr_params_doc``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+from ..core.fuzzy_pid import FuzzyPidConfig, PidGains
+from ..core.gains import GAIN_PRESETS, REACHING_LAWS, GainSet
+from ..core.geometry import Pose2D
+from ..core.kinematics import SkidSteerGeometry
+from ..core.limits import WheelCommandLimits
+from ..core.observer import DISCRETISATIONS, ObserverConfig
+from ..core.plant import ActuatorLimits, PlantConfig, SensorNoise
+from ..core.simulator import CONTROLLERS, ControllerSpec
+from ..core.slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, OilPatch, Perturbation, SlipField, SlipSchedule, SlipStep
+from ..core.tracker import WheelMapping
+from ..core.trajectories import TRAJECTORY_KINDS, TrajectorySpec
+from .spec import NodeSchema, ParamSpec
+
+LEFT_JOINTS = ["front_left_wheel_joint", "rear_left_wheel_joint"]
+RIGHT_JOINTS = ["front_right_wheel_joint", "rear_right_wheel_joint"]
+
+
+def _length(name: str, default: float, description: str) -> ParamSpec:
+    return ParamSpec(name, default, description, "m", minimum=0.0, exclusive_minimum=True, read_only=True)
+
+
+def _robot(with_wheelbase: bool) -> tuple[ParamSpec, ...]:
+    specs = [
+        _length("robot.wheel_radius", 0.05, "Wheel radius r."),
+        _length("robot.track_width", 0.2, "Distance b between the left and right wheel contact lines."),
+    ]
+    if with_wheelbase:
+        specs.append(_length("robot.wheelbase", 0.2, "Distance l between the front and rear axles."))
+    return tuple(specs)
+
+
+def _joints() -> tuple[ParamSpec, ...]:
+    return (
+        ParamSpec("left_joints", list(LEFT_JOINTS), "Joint names of the left wheels in /joint_states and /wheel_cmd.",
+                  list_kind="str_list", read_only=True),
+        ParamSpec("right_joints", list(RIGHT_JOINTS), "Joint names of the right wheels.",
+                  list_kind="str_list", read_only=True),
+    )
+
+
+def _nonempty_joints(values: Mapping[str, Any]) -> list[str]:
+    problems = []
+    for name in ("left_joints", "right_joints"):
+        if not values[name]:
+            problems.append(f"{name}: must name at least one joint")
+    if set(values["left_joints"]) & set(values["right_joints"]):
+        problems.append("right_joints: a joint cannot be on both sides")
+    return problems
+
+
+def _timeout(name: str, default: float, what: str) -> ParamSpec:
+    return ParamSpec(name, default, f"{what} (0 disables the check).", "s", minimum=0.0)
+
+
+# --------------------------------------------------------------------------- reference generator
+
+REFERENCE_GENERATOR = NodeSchema("reference_generator", (
+    ParamSpec("trajectory.kind", "circle", "Reference curve.", choices=TRAJECTORY_KINDS),
+    ParamSpec("trajectory.speed", 1.8, "Circle and line: speed v_r; sine: speed along x.", "m/s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("trajectory.yaw_rate", 1.2, "Circle: yaw rate w_r (> 0 turns left); radius = speed / |yaw_rate|.",
+              "rad/s"),
+    ParamSpec("trajectory.start_x", 0.0, "Circle and line: start x; other curves: origin x.", "m"),
+    ParamSpec("trajectory.start_y", 0.0, "Circle and line: start y; other curves: origin y.", "m"),
+    ParamSpec("trajectory.start_yaw", 0.0, "Circle and line: start heading.", "rad"),
+    ParamSpec("trajectory.amplitude_x", 30.0, "Figure 8 / Lissajous: x amplitude.", "m",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("trajectory.amplitude_y", 30.0, "Figure 8 / Lissajous: y amplitude.", "m",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("trajectory.frequency_x", 0.1, "Figure 8 / Lissajous: x angular frequency (figure 8: y uses half).",
+              "rad/s", minimum=0.0, exclusive_minimum=True),
+    ParamSpec("trajectory.frequency_y", 0.05, "Lissajous: y angular frequency.", "rad/s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("trajectory.phase_x", 0.0, "Figure 8 / Lissajous: x phase.", "rad"),
+    ParamSpec("trajectory.phase_y", 0.0, "Figure 8 / Lissajous: y phase.", "rad"),
+    ParamSpec("trajectory.amplitude", 1.0, "Sine: lateral amplitude.", "m", minimum=0.0, exclusive_minimum=True),
+    ParamSpec("trajectory.wavelength", 2.0 * math.pi, "Sine: wavelength along x.", "m",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("publish_rate", 100.0, "Reference publication rate.", "Hz", minimum=0.0, exclusive_minimum=True),
+    ParamSpec("time_origin", "first_tick",
+              "Reference time 0: 'clock_zero' is ROS time 0 (simulated time), 'first_tick' the first publication.",
+              choices=("first_tick", "clock_zero"), read_only=True),
+    ParamSpec("path.duration", 40.0, "Length in time of the published /reference/path.", "s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("path.resolution", 0.05, "Time between poses of /reference/path.", "s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("frame_id", "odom", "Frame of the reference poses (REP-105 odom).", read_only=True),
+), cross_checks=(
+    lambda v: (["trajectory.yaw_rate: must be non-zero for a circle"]
+               if v["trajectory.kind"] == "circle" and v["trajectory.yaw_rate"] == 0.0 else []),
+))
+
+
+def trajectory_spec(values: Mapping[str, Any]) -> TrajectorySpec:
+    """The trajectory a reference_generator with these parameters publishes."""
+    return TrajectorySpec(
+        kind=values["trajectory.kind"], speed=values["trajectory.speed"], yaw_rate=values["trajectory.yaw_rate"],
+        start_x=values["trajectory.start_x"], start_y=values["trajectory.start_y"],
+        start_yaw=values["trajectory.start_yaw"], amplitude_x=values["trajectory.amplitude_x"],
+        amplitude_y=values["trajectory.amplitude_y"], frequency_x=values["trajectory.frequency_x"],
+        frequency_y=values["trajectory.frequency_y"], phase_x=values["trajectory.phase_x"],
+        phase_y=values["trajectory.phase_y"], amplitude=values["trajectory.amplitude"],
+        wavelength=values["trajectory.wavelength"],
+    )
+
+
+# --------------------------------------------------------------------------- slip observer
+
+_DEFAULT_OBSERVER = ObserverConfig()
+
+SLIP_OBSERVER = NodeSchema("slip_observer", (
+    *_robot(with_wheelbase=False),
+    ParamSpec("gain_margin", _DEFAULT_OBSERVER.gain_margin,
+              "Factor k > 1 on the paper's switching-gain bounds (Eq. 25-27).", minimum=1.0, exclusive_minimum=True),
+    ParamSpec("yaw_gain_floor", _DEFAULT_OBSERVER.yaw_gain_floor, "Switching gain floor of the yaw channels.",
+              "rad/s", minimum=0.0, exclusive_minimum=True),
+    ParamSpec("position_gain_floor", _DEFAULT_OBSERVER.position_gain_floor,
+              "Switching gain floor of the X and Y channels.", "m/s", minimum=0.0, exclusive_minimum=True),
+    ParamSpec("linear_gain", _DEFAULT_OBSERVER.linear_gain, "Linear gain L2 of every channel.", "1/s", minimum=0.0),
+    ParamSpec("filter_time_constant", _DEFAULT_OBSERVER.filter_time_constant,
+              "Low-pass filter of the equivalent injections and of the speeds they are divided by.", "s",
+              minimum=0.0),
+    ParamSpec("slip_min", _DEFAULT_OBSERVER.slip_min, "Lower clamp of the slip estimates.", minimum=-1.0, maximum=0.0),
+    ParamSpec("slip_max", _DEFAULT_OBSERVER.slip_max, "Upper clamp of the slip estimates.",
+              minimum=0.0, maximum=1.0, exclusive_maximum=True),
+    ParamSpec("sigma_max", _DEFAULT_OBSERVER.sigma_max, "Clamp of |sigma| = |tan(alpha)|.",
+              minimum=0.0, maximum=1.0, exclusive_minimum=True),
+    ParamSpec("min_wheel_speed", _DEFAULT_OBSERVER.min_wheel_speed,
+              "Below this filtered wheel speed a side's slip estimate holds (unobservable).", "rad/s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("min_forward_speed", _DEFAULT_OBSERVER.min_forward_speed,
+              "Below this filtered forward speed the sigma estimate holds.", "m/s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("discretisation", _DEFAULT_OBSERVER.discretisation,
+              "Discrete form of the sign terms: implicit (chattering-free) or explicit (the paper's Euler form).",
+              choices=DISCRETISATIONS),
+    *_joints(),
+    ParamSpec("sync_tolerance", 0.0,
+              "Largest stamp difference between /odom and /joint_states that still pairs them (0: equal stamps).",
+              "s", minimum=0.0),
+    ParamSpec("frame_id", "base_link", "Frame of the /slip_estimate header.", read_only=True),
+), cross_checks=(
+    _nonempty_joints,
+    lambda v: ([] if v["slip_min"] < v["slip_max"] else ["slip_max: must be above slip_min"]),
+))
+
+
+def observer_config(values: Mapping[str, Any]) -> ObserverConfig:
+    return ObserverConfig(
+        geometry=SkidSteerGeometry(values["robot.wheel_radius"], values["robot.track_width"]),
+        gain_margin=values["gain_margin"], yaw_gain_floor=values["yaw_gain_floor"],
+        position_gain_floor=values["position_gain_floor"], linear_gain=values["linear_gain"],
+        filter_time_constant=values["filter_time_constant"], slip_min=values["slip_min"],
+        slip_max=values["slip_max"], sigma_max=values["sigma_max"], min_wheel_speed=values["min_wheel_speed"],
+        min_forward_speed=values["min_forward_speed"], discretisation=values["discretisation"],
+    )
+
+
+# --------------------------------------------------------------------------- tracker
+
+_GAIN_FIELDS = ("mu11", "mu12", "mu13", "mu21", "mu22", "mu23", "lambda1", "lambda2", "B", "n1", "n2")
+_GAIN_TEXT = {
+    "mu11": "Heading law linear gain mu11.", "mu12": "Heading law power gain mu12.",
+    "mu13": "Heading law fractional gain mu13.", "mu21": "Position law linear gain mu21.",
+    "mu22": "Position law power gain mu22.", "mu23": "Position law fractional gain mu23.",
+    "lambda1": "Heading law exponent for |s4| >= 1.", "lambda2": "Position law exponent for |s5| >= 1.",
+    "B": "Fractional exponent of both laws.", "n1": "Surface weight n1 of x_e in s5.",
+    "n2": "Surface weight n2 of omega_r y_e in s5.",
+}
+_FUZZY = FuzzyPidConfig()
+
+
+def _pid_specs(channel: str, gains: PidGains, error_unit: str) -> tuple[ParamSpec, ...]:
+    prefix = f"fuzzy.{channel}."
+    return (
+        ParamSpec(prefix + "kp", gains.kp, f"Fuzzy PID {channel} base proportional gain.", minimum=0.0),
+        ParamSpec(prefix + "ki", gains.ki, f"Fuzzy PID {channel} base integral gain.", minimum=0.0),
+        ParamSpec(prefix + "kd", gains.kd, f"Fuzzy PID {channel} base derivative gain.", minimum=0.0),
+        ParamSpec(prefix + "error_scale", gains.error_scale, f"Fuzzy PID {channel} error that maps to 1.",
+                  error_unit, minimum=0.0, exclusive_minimum=True),
+        ParamSpec(prefix + "rate_scale", gains.rate_scale, f"Fuzzy PID {channel} error rate that maps to 1.",
+                  error_unit + "/s", minimum=0.0, exclusive_minimum=True),
+    )
+
+
+def _check_gains(values: Mapping[str, Any]) -> list[str]:
+    if values["controller"] != "sliding_mode":
+        return []
+    try:
+        gain_set(values).sliding_mode_gains(values["reaching_law"], values["lateral_gain"])
+    except ValueError as exc:
+        return [f"gains: {exc}"]
+    return []
+
+
+TRACKER = NodeSchema("tracker", (
+    *_robot(with_wheelbase=False),
+    ParamSpec("controller", "sliding_mode", "Tracking law.", choices=CONTROLLERS),
+    ParamSpec("reaching_law", "variable_exponent", "Reaching law of the sliding-mode tracker.",
+              choices=REACHING_LAWS),
+    ParamSpec("gains.preset", "consistent",
+              "Gain values: the paper's printed ones, the constraint-satisfying set, or the gains.* parameters.",
+              choices=(*GAIN_PRESETS, "custom")),
+    *(ParamSpec(f"gains.{name}", float(getattr(GAIN_PRESETS["consistent"], name)),
+                _GAIN_TEXT[name] + " Used when gains.preset is custom.", minimum=0.0, exclusive_minimum=True)
+      for name in _GAIN_FIELDS),
+    ParamSpec("lateral_gain", 0.0,
+              "Extension, not in the paper: adds lateral_gain * v_r * y_e to omega so that a lateral offset "
+              "on straight parts of the path (omega_r = 0) is removed; 0 is the paper's law.", "1/m^2",
+              minimum=0.0),
+    ParamSpec("slip_compensation", True, "Use the slip estimate in the law and in Eq. 35."),
+    ParamSpec("min_traction", 0.1, "Lower bound of 1 - s_hat in the inverse kinematics (Eq. 35).",
+              minimum=0.0, maximum=1.0, exclusive_minimum=True),
+    ParamSpec("limits.max_wheel_speed", math.inf, "Largest commanded wheel speed; both sides scale together.",
+              "rad/s", minimum=0.0, exclusive_minimum=True, allow_infinite=True),
+    ParamSpec("limits.max_wheel_accel", math.inf, "Largest change of the commanded wheel speed per second.",
+              "rad/s^2", minimum=0.0, exclusive_minimum=True, allow_infinite=True),
+    *_pid_specs("longitudinal", _FUZZY.longitudinal, "m"),
+    *_pid_specs("heading", _FUZZY.heading, "rad"),
+    ParamSpec("fuzzy.lateral_weight", _FUZZY.lateral_weight, "Weight c_y of y_e in the heading channel.", "rad/m",
+              minimum=0.0),
+    ParamSpec("fuzzy.tuning_range", _FUZZY.tuning_range, "Largest relative gain change the fuzzy rules make.",
+              minimum=0.0, maximum=1.0, exclusive_maximum=True),
+    ParamSpec("fuzzy.integral_limit", _FUZZY.integral_limit, "Clamp of the PID integrals (anti-windup).",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("fuzzy.rate_filter", _FUZZY.rate_filter, "Time constant of the error-rate filter.", "s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("sync", "latest",
+              "'exact': act on odometry only once the reference and estimate of the same stamp have arrived "
+              "(lockstep simulation); 'latest': act on each odometry message with the newest inputs.",
+              choices=("exact", "latest"), read_only=True),
+    _timeout("odom_timeout", 0.5, "Odometry older than this stops the robot (zero wheel speed)"),
+    _timeout("reference_timeout", 0.5, "A reference older than this stops the robot"),
+    _timeout("slip_estimate_timeout", 0.5, "An estimate older than this turns slip compensation off"),
+    ParamSpec("watchdog_rate", 20.0, "Rate at which input staleness is checked when no odometry arrives.", "Hz",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    *_joints(),
+    ParamSpec("frame_id", "base_link", "Frame of /tracker/cmd_twist and /tracker/error.", read_only=True),
+), cross_checks=(_nonempty_joints, _check_gains))
+
+
+def gain_set(values: Mapping[str, Any]) -> GainSet:
+    preset = values["gains.preset"]
+    if preset in GAIN_PRESETS:
+        return GAIN_PRESETS[preset]
+    return GainSet(**{name: values[f"gains.{name}"] for name in _GAIN_FIELDS})
+
+
+def _pid_gains(values: Mapping[str, Any], channel: str) -> PidGains:
+    prefix = f"fuzzy.{channel}."
+    return PidGains(values[prefix + "kp"], values[prefix + "ki"], values[prefix + "kd"],
+                    values[prefix + "error_scale"], values[prefix + "rate_scale"])
+
+
+def controller_spec(values: Mapping[str, Any]) -> ControllerSpec:
+    return ControllerSpec(
+        kind=values["controller"],
+        reaching_law=values["reaching_law"],
+        gains=gain_set(values),
+        lateral_gain=values["lateral_gain"],
+        fuzzy=FuzzyPidConfig(
+            longitudinal=_pid_gains(values, "longitudinal"), heading=_pid_gains(values, "heading"),
+            lateral_weight=values["fuzzy.lateral_weight"], tuning_range=values["fuzzy.tuning_range"],
+            integral_limit=values["fuzzy.integral_limit"], rate_filter=values["fuzzy.rate_filter"],
+        ),
+        mapping=WheelMapping(
+            geometry=SkidSteerGeometry(values["robot.wheel_radius"], values["robot.track_width"]),
+            limits=WheelCommandLimits(values["limits.max_wheel_speed"], values["limits.max_wheel_accel"]),
+            slip_compensation=values["slip_compensation"],
+            min_traction=values["min_traction"],
+        ),
+    )
+
+
+# --------------------------------------------------------------------------- simulated plant
+
+_PATCH_FIELDS = ("center_x", "center_y", "radius", "longitudinal", "lateral")
+_STEP_FIELDS = ("step_times", "step_left", "step_right", "step_sigma")
+
+
+def _equal_lengths(prefix: str, fields: Sequence[str]) -> Any:
+    def check(values: Mapping[str, Any]) -> list[str]:
+        lengths = {name: len(values[prefix + name]) for name in fields}
+        if len(set(lengths.values())) > 1:
+            listed = ", ".join(f"{prefix}{n}={count}" for n, count in lengths.items())
+            return [f"{prefix}{fields[0]}: the lists must have equal lengths ({listed})"]
+        return []
+    return check
+
+
+def _check_perturbation(values: Mapping[str, Any]) -> list[str]:
+    if values["slip.perturbation.amplitude"] > 0.0 and \
+            values["slip.perturbation.end"] <= values["slip.perturbation.start"]:
+        return ["slip.perturbation.end: must be after slip.perturbation.start"]
+    return []
+
+
+def _check_steps_sorted(values: Mapping[str, Any]) -> list[str]:
+    times = list(values["slip.step_times"])
+    return [] if times == sorted(times) else ["slip.step_times: must be in increasing order"]
+
+
+def _check_period(values: Mapping[str, Any]) -> list[str]:
+    if values["duration"] < values["control_period"]:
+        return ["duration: must cover at least one control_period"]
+    period_ns = values["control_period"] * 1e9
+    if abs(period_ns - round(period_ns)) > 1e-6:
+        return ["control_period: must be a whole number of nanoseconds"]
+    return []
+
+
+def _check_joint_count(values: Mapping[str, Any]) -> list[str]:
+    return [] if len(values["joints"]) == 4 and len(set(values["joints"])) == 4 else \
+        ["joints: must name four distinct joints (front left, rear left, front right, rear right)"]
+
+
+SKID_STEER_SIM = NodeSchema("skid_steer_sim", (
+    *_robot(with_wheelbase=True),
+    ParamSpec("limits.max_wheel_speed", math.inf, "Motor speed limit.", "rad/s",
+              minimum=0.0, exclusive_minimum=True, allow_infinite=True),
+    ParamSpec("limits.max_wheel_accel", math.inf, "Motor acceleration (torque) limit.", "rad/s^2",
+              minimum=0.0, exclusive_minimum=True, allow_infinite=True),
+    ParamSpec("limits.motor_time_constant", 0.0, "First-order lag from command to wheel speed.", "s", minimum=0.0),
+    ParamSpec("initial_pose.x", 0.0, "Start x in odom.", "m"),
+    ParamSpec("initial_pose.y", 0.0, "Start y in odom.", "m"),
+    ParamSpec("initial_pose.yaw", 0.0, "Start heading in odom.", "rad"),
+    ParamSpec("slip.step_times", [], "Times from which the slip steps to the values below.", "s",
+              minimum=0.0, list_kind="float_list"),
+    ParamSpec("slip.step_left", [], "Left slip ratio from each step time.", minimum=MIN_WHEEL_SLIP,
+              maximum=MAX_WHEEL_SLIP, list_kind="float_list"),
+    ParamSpec("slip.step_right", [], "Right slip ratio from each step time.", minimum=MIN_WHEEL_SLIP,
+              maximum=MAX_WHEEL_SLIP, list_kind="float_list"),
+    ParamSpec("slip.step_sigma", [], "Lateral slip sigma = tan(alpha) from each step time.",
+              minimum=-1.0, maximum=1.0, list_kind="float_list"),
+    ParamSpec("slip.perturbation.start", 32.0, "Perturbation start.", "s", minimum=0.0),
+    ParamSpec("slip.perturbation.end", 35.0, "Perturbation end.", "s", minimum=0.0),
+    ParamSpec("slip.perturbation.amplitude", 0.0, "Perturbation amplitude added to both sides (0: none).",
+              minimum=0.0, maximum=1.0),
+    ParamSpec("slip.perturbation.frequency", 1.0, "Perturbation sine frequency.", "Hz", minimum=0.0),
+    ParamSpec("slip.perturbation.seed", 0, "Seed of the two perturbation phases.", minimum=0),
+    ParamSpec("slip.patches.center_x", [], "Oil patch centres, x.", "m", list_kind="float_list"),
+    ParamSpec("slip.patches.center_y", [], "Oil patch centres, y.", "m", list_kind="float_list"),
+    ParamSpec("slip.patches.radius", [], "Oil patch radii.", "m", minimum=0.0, exclusive_minimum=True,
+              list_kind="float_list"),
+    ParamSpec("slip.patches.longitudinal", [], "Longitudinal slip on each patch.",
+              minimum=MIN_WHEEL_SLIP, maximum=MAX_WHEEL_SLIP, list_kind="float_list"),
+    ParamSpec("slip.patches.lateral", [], "Lateral slip sigma on each patch.", minimum=-1.0, maximum=1.0,
+              list_kind="float_list"),
+    ParamSpec("slip.patches.edge_width", 0.05, "Width of every patch's smooth rim.", "m", minimum=0.0),
+    ParamSpec("noise.position_std", 0.0, "Pose x, y noise.", "m", minimum=0.0),
+    ParamSpec("noise.yaw_std", 0.0, "Pose yaw noise.", "rad", minimum=0.0),
+    ParamSpec("noise.speed_std", 0.0, "Body forward and lateral speed noise.", "m/s", minimum=0.0),
+    ParamSpec("noise.yaw_rate_std", 0.0, "Body yaw rate noise.", "rad/s", minimum=0.0),
+    ParamSpec("noise.encoder_std", 0.0, "Encoder speed noise.", "rad/s", minimum=0.0),
+    ParamSpec("noise.seed", 0, "Seed of the measurement noise.", minimum=0),
+    ParamSpec("control_period", 0.01, "Simulated time per step (one command per step in lockstep).", "s",
+              minimum=1e-6, maximum=1.0, read_only=True),
+    ParamSpec("duration", 40.0, "Simulated run length; the node exits after it.", "s",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParamSpec("max_substep", 0.001, "Longest integration sub-step.", "s", minimum=1e-6, maximum=0.1, read_only=True),
+    ParamSpec("lockstep", True, "Advance only when the command for the current step has arrived.", read_only=True),
+    ParamSpec("lockstep_timeout", 2.0,
+              "Wall-clock wait for a command before warning and holding the last one.", "s",
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec("realtime_factor", 1.0,
+              "Without lockstep: simulated seconds per wall-clock second.", minimum=0.0, exclusive_minimum=True,
+              read_only=True),
+    ParamSpec("publish_clock", True, "Publish /clock (own the simulated time).", read_only=True),
+    ParamSpec("startup.wait_for", [],
+              "'topic:count' pairs: before step 0, wait until each topic has that many subscribers.",
+              list_kind="str_list", read_only=True),
+    ParamSpec("startup.command_publishers", 1, "Before step 0, wait for this many /wheel_cmd publishers.",
+              minimum=0, read_only=True),
+    ParamSpec("startup.timeout", 30.0, "Give up waiting for the graph after this long (wall clock).", "s",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+    ParamSpec("startup.settle_time", 0.5, "Extra wall-clock wait after the graph is complete.", "s",
+              minimum=0.0, read_only=True),
+    ParamSpec("joints", [*LEFT_JOINTS, *RIGHT_JOINTS],
+              "The four wheel joints: front left, rear left, front right, rear right.",
+              list_kind="str_list", read_only=True),
+    ParamSpec("odom_frame", "odom", "Parent frame of /odom.", read_only=True),
+    ParamSpec("base_frame", "base_link", "Child frame of /odom.", read_only=True),
+), cross_checks=(
+    _equal_lengths("slip.", _STEP_FIELDS),
+    _equal_lengths("slip.patches.", _PATCH_FIELDS),
+    _check_steps_sorted,
+    _check_perturbation,
+    _check_period,
+    _check_joint_count,
+    lambda v: [f"startup.wait_for: {item!r} is not 'topic:count'" for item in v["startup.wait_for"]
+               if not _is_topic_count(item)],
+))
+
+
+def _is_topic_count(item: str) -> bool:
+    topic, _, count = item.rpartition(":")
+    return bool(topic) and count.isdigit()
+
+
+def plant_config(values: Mapping[str, Any]) -> PlantConfig:
+    return PlantConfig(
+        geometry=SkidSteerGeometry(values["robot.wheel_radius"], values["robot.track_width"],
+                                   values["robot.wheelbase"]),
+        limits=ActuatorLimits(values["limits.max_wheel_speed"], values["limits.max_wheel_accel"],
+                              values["limits.motor_time_constant"]),
+        noise=SensorNoise(values["noise.position_std"], values["noise.yaw_std"], values["noise.speed_std"],
+                          values["noise.yaw_rate_std"], values["noise.encoder_std"], values["noise.seed"]),
+        initial_pose=Pose2D(values["initial_pose.x"], values["initial_pose.y"], values["initial_pose.yaw"]),
+        max_substep=values["max_substep"],
+    )
+
+
+def slip_field(values: Mapping[str, Any]) -> SlipField:
+    steps = tuple(SlipStep(t, left, right, sigma) for t, left, right, sigma in zip(
+        *(values["slip." + name] for name in _STEP_FIELDS)))
+    perturbation = None
+    if values["slip.perturbation.amplitude"] > 0.0:
+        perturbation = Perturbation(values["slip.perturbation.start"], values["slip.perturbation.end"],
+                                    values["slip.perturbation.amplitude"], values["slip.perturbation.frequency"],
+                                    values["slip.perturbation.seed"])
+    patches = tuple(OilPatch(cx, cy, radius, longitudinal, lateral, values["slip.patches.edge_width"])
+                    for cx, cy, radius, longitudinal, lateral in zip(
+                        *(values["slip.patches." + name] for name in _PATCH_FIELDS)))
+    return SlipField(SlipSchedule(steps, perturbation), patches)
+
+
+def seconds_to_ns(seconds: float) -> int:
+    return int(round(seconds * 1e9))
+
+
+# --------------------------------------------------------------------------- recorder
+
+CONTRACT_TOPICS = [
+    "/reference", "/reference/path", "/odom", "/joint_states", "/slip_estimate", "/wheel_cmd",
+    "/tracker/error", "/tracker/cmd_twist", "/sim/slip_truth", "/clock", "/sim/done",
+]
+
+BAG_RECORDER = NodeSchema("bag_recorder", (
+    ParamSpec("output", "wmr_run", "rosbag2 directory to create (must not exist unless overwrite is true).",
+              read_only=True),
+    ParamSpec("overwrite", False, "Replace an existing output directory.", read_only=True),
+    ParamSpec("topics", list(CONTRACT_TOPICS), "Topics to record (types are discovered from the graph).",
+              list_kind="str_list", read_only=True),
+    ParamSpec("compression", "zstd", "MCAP chunk compression.", choices=("none", "zstd", "lz4"), read_only=True),
+    ParamSpec("stop_topic", "/sim/done", "Finish the bag when a message arrives here ('' disables).",
+              read_only=True),
+    ParamSpec("drain_time", 0.5, "After the stop message, keep recording for this long (wall clock).", "s",
+              minimum=0.0, read_only=True),
+    ParamSpec("discovery_timeout", 10.0,
+              "Warn about topics still without a publisher after this long (wall clock).", "s",
+              minimum=0.0, exclusive_minimum=True, read_only=True),
+), cross_checks=(
+    lambda v: [] if v["topics"] else ["topics: must list at least one topic"],
+    lambda v: [] if v["output"] else ["output: must not be empty"],
+))
+
+SCHEMAS = {schema.node: schema for schema in
+           (REFERENCE_GENERATOR, SLIP_OBSERVER, TRACKER, SKID_STEER_SIM, BAG_RECORDER)}
