@@ -5,7 +5,7 @@ bag_recorder:
     overwrite: false
     topics: [/reference, /reference/path, /odom, /joint_states, /slip_estimate, /wheel_cmd,
              /tracker/error, /tracker/cmd_twist, /sim/slip_truth, /clock, /sim/done]
-    compression: zstd       # none | zstd | lz4
+    compression: zstd       # none | zstd (per MCAP chunk)
     stop_topic: /sim/done   # '' disables
     drain_time: 0.5         # s
     discovery_timeout: 10.0 # s

@@ -33,7 +33,9 @@ skid_steer_sim:
     realtime_factor: 1.0    # without lockstep
     publish_clock: true
     startup:
-      wait_for: ["/odom:3", "/joint_states:2", "/reference:2", "/slip_estimate:2", "/wheel_cmd:2"]
+      # every subscriber of a full run (wmr_bringup: observer, tracker and the recorder)
+      wait_for: ["/odom:3", "/joint_states:2", "/reference:2", "/slip_estimate:2", "/wheel_cmd:2",
+                 "/tracker/error:1", "/tracker/cmd_twist:1", "/sim/slip_truth:1"]
       command_publishers: 1
       timeout: 30.0         # s
       settle_time: 0.5      # s

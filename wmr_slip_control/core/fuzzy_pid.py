@@ -157,6 +157,11 @@ class FuzzyPidTracker:
         self._heading = _FuzzyPidChannel(self.config.heading, self.config)
         self._previous = previous
 
+    @property
+    def previous(self) -> WheelSpeeds | None:
+        """The last command, which the acceleration limit starts from."""
+        return self._previous
+
     def update(self, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None, dt: float) -> TrackerOutput:
         slip = self.mapping.slip_used(estimate)
         error = tracking_error(pose, reference, slip.sigma)

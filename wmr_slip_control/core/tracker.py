@@ -188,6 +188,11 @@ class SlidingModeTracker:
         """Forget the previous command (or set it, e.g. to zero after a stop)."""
         self._previous = previous
 
+    @property
+    def previous(self) -> WheelSpeeds | None:
+        """The last command, which the acceleration limit starts from."""
+        return self._previous
+
     def update(self, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None, dt: float) -> TrackerOutput:
         """One control step of length ``dt`` (s) from the measured pose, the reference and the
         slip estimate (``None`` when there is none: no compensation)."""

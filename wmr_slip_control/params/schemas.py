@@ -6,6 +6,7 @@ range, description). ``docs/parameters.md`` is generated from it (``wmr_params_d
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, Mapping, Sequence
 
@@ -325,7 +326,13 @@ def _check_joint_count(values: Mapping[str, Any]) -> list[str]:
         ["joints: must name four distinct joints (front left, rear left, front right, rear right)"]
 
 
-SKID_STEER_SIM = NodeSchema("skid_steer_sim", (
+def _read_only_except(specs: tuple[ParamSpec, ...], *mutable: str) -> tuple[ParamSpec, ...]:
+    return tuple(spec if spec.name in mutable or spec.read_only else dataclasses.replace(spec, read_only=True)
+                 for spec in specs)
+
+
+# The simulated robot is built once; only the lockstep timeout may change while it runs.
+SKID_STEER_SIM = NodeSchema("skid_steer_sim", _read_only_except((
     *_robot(with_wheelbase=True),
     ParamSpec("limits.max_wheel_speed", math.inf, "Motor speed limit.", "rad/s",
               minimum=0.0, exclusive_minimum=True, allow_infinite=True),
@@ -391,7 +398,7 @@ SKID_STEER_SIM = NodeSchema("skid_steer_sim", (
               list_kind="str_list", read_only=True),
     ParamSpec("odom_frame", "odom", "Parent frame of /odom.", read_only=True),
     ParamSpec("base_frame", "base_link", "Child frame of /odom.", read_only=True),
-), cross_checks=(
+), "lockstep_timeout"), cross_checks=(
     _equal_lengths("slip.", _STEP_FIELDS),
     _equal_lengths("slip.patches.", _PATCH_FIELDS),
     _check_steps_sorted,
@@ -452,7 +459,7 @@ BAG_RECORDER = NodeSchema("bag_recorder", (
     ParamSpec("overwrite", False, "Replace an existing output directory.", read_only=True),
     ParamSpec("topics", list(CONTRACT_TOPICS), "Topics to record (types are discovered from the graph).",
               list_kind="str_list", read_only=True),
-    ParamSpec("compression", "zstd", "MCAP chunk compression.", choices=("none", "zstd", "lz4"), read_only=True),
+    ParamSpec("compression", "zstd", "MCAP chunk compression.", choices=("none", "zstd"), read_only=True),
     ParamSpec("stop_topic", "/sim/done", "Finish the bag when a message arrives here ('' disables).",
               read_only=True),
     ParamSpec("drain_time", 0.5, "After the stop message, keep recording for this long (wall clock).", "s",

@@ -1,0 +1,196 @@
+"""``skid_steer_sim``: the simulated four-wheel skid-steer base (stands in for the robot).
+
+Publishes ``/odom``, ``/joint_states``, ``/sim/slip_truth`` (evaluation only), ``/clock`` (when
+it owns simulated time) and ``/sim/done`` at the end of the run; reads ``/wheel_cmd``.
+
+Lockstep (``lockstep: true``): the node waits until the graph is complete (``startup.*``),
+publishes the measurement of step 0 at simulated time 0, and advances from step k to k+1 only
+when the ``/wheel_cmd`` stamped with step k's time has arrived; if none arrives within
+``lockstep_timeout`` (wall clock) it warns and holds the last command. Without lockstep it
+steps on a wall-clock timer, ``realtime_factor`` simulated seconds per second, with the newest
+command. Either way it ends after ``duration``.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rclpy.duration import Duration
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Empty
+
+from ..core.geometry import all_finite
+from ..core.kinematics import WheelSpeeds
+from ..core.plant import PlantMeasurement, SkidSteerPlant
+from ..params.schemas import SKID_STEER_SIM, plant_config, seconds_to_ns, slip_field
+from ..params.spec import ParameterError
+from . import convert
+from .params import RuntimeParameters, declare
+from .qos import LATCHED, OVERRIDABLE, STREAM
+from .runtime import WmrNode, main_for
+
+WATCHDOG_PERIOD = 0.05
+"""Wall-clock seconds between checks of the graph at start-up and of the lockstep timeout."""
+ACK_TIMEOUT = 2.0
+"""Wall-clock seconds to wait at the end for subscribers to acknowledge the last messages."""
+
+
+class SkidSteerSim(WmrNode):
+    def __init__(self) -> None:
+        super().__init__("skid_steer_sim")
+        values = declare(self, SKID_STEER_SIM)
+        if values["publish_clock"] and self.get_parameter("use_sim_time").value:
+            raise ParameterError("skid_steer_sim: invalid use_sim_time: the node that publishes /clock "
+                                 "must run on the wall clock (set use_sim_time: false)")
+        self._runtime = RuntimeParameters(self, SKID_STEER_SIM, values, self._reconfigure)
+        self._plant = SkidSteerPlant(plant_config(values), slip_field(values))
+        self._period_ns = seconds_to_ns(values["control_period"])
+        self._steps = seconds_to_ns(values["duration"]) // self._period_ns
+        joints = values["joints"]
+        self._joints = joints
+        self._left, self._right = joints[:2], joints[2:]
+        self._odom_frame = values["odom_frame"]
+        self._base_frame = values["base_frame"]
+        self._lockstep = values["lockstep"]
+        self._lockstep_timeout = values["lockstep_timeout"]
+
+        self._odom_pub = self.create_publisher(Odometry, "/odom", STREAM, qos_overriding_options=OVERRIDABLE)
+        self._joint_pub = self.create_publisher(JointState, "/joint_states", STREAM,
+                                                qos_overriding_options=OVERRIDABLE)
+        self._truth_pub = self.create_publisher(Vector3Stamped, "/sim/slip_truth", STREAM,
+                                                qos_overriding_options=OVERRIDABLE)
+        self._clock_pub = (self.create_publisher(Clock, "/clock", STREAM) if values["publish_clock"] else None)
+        self._done_pub = self.create_publisher(Empty, "/sim/done", LATCHED)
+        self.create_subscription(JointState, "/wheel_cmd", self._on_command, STREAM,
+                                 qos_overriding_options=OVERRIDABLE)
+
+        self._command = WheelSpeeds(0.0, 0.0)
+        self._step = 0
+        self._waiting_since: float | None = None
+        self._held = 0
+        self._started_wall = 0.0
+        self._startup = values["startup.wait_for"], values["startup.command_publishers"]
+        self._startup_deadline = time.monotonic() + values["startup.timeout"]
+        self._settle_time = values["startup.settle_time"]
+        self._graph_ready_at: float | None = None
+        if self._lockstep:
+            self._timer = self.create_timer(WATCHDOG_PERIOD, self._wait_for_graph)
+        else:
+            self._timer = self.create_timer(values["control_period"] / values["realtime_factor"], self._free_step)
+            self._start()
+        self.get_logger().info(
+            f"{self._steps} steps of {values['control_period'] * 1e3:g} ms, "
+            f"{'lockstep' if self._lockstep else 'free-running'}; slip: {len(self._plant.slip_field.schedule.steps)} "
+            f"step(s), {len(self._plant.slip_field.patches)} oil patch(es)")
+
+    def _reconfigure(self, values: dict) -> None:
+        self._lockstep_timeout = values["lockstep_timeout"]
+
+    # ----------------------------------------------------------------- start-up
+    def _missing(self) -> list[str]:
+        wanted, command_publishers = self._startup
+        missing = []
+        for item in wanted:
+            topic, _, count = item.rpartition(":")
+            have = self.count_subscribers(topic)
+            if have < int(count):
+                missing.append(f"{topic} has {have}/{count} subscribers")
+        have = self.count_publishers("/wheel_cmd")
+        if have < command_publishers:
+            missing.append(f"/wheel_cmd has {have}/{command_publishers} publishers")
+        return missing
+
+    def _wait_for_graph(self) -> None:
+        now = time.monotonic()
+        missing = self._missing()
+        if missing:
+            self._graph_ready_at = None
+            if now > self._startup_deadline:
+                self.get_logger().error("graph incomplete after startup.timeout: " + "; ".join(missing))
+                self._timer.cancel()
+                self.finish(1)
+            return
+        if self._graph_ready_at is None:
+            self._graph_ready_at = now
+        if now - self._graph_ready_at >= self._settle_time:
+            self._timer.cancel()
+            self._timer = self.create_timer(WATCHDOG_PERIOD, self._check_timeout)
+            self._start()
+
+    def _start(self) -> None:
+        self._started_wall = time.monotonic()
+        self._publish(self._plant.measurement)
+
+    # ----------------------------------------------------------------- stepping
+    def _publish(self, m: PlantMeasurement) -> None:
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=convert.to_time(m.stamp_ns)))
+        self._odom_pub.publish(convert.odometry(m, self._odom_frame, self._base_frame))
+        angles = (m.wheel_angle_left, m.wheel_angle_left, m.wheel_angle_right, m.wheel_angle_right)
+        speeds = (m.encoder_left, m.encoder_left, m.encoder_right, m.encoder_right)
+        self._joint_pub.publish(convert.joint_state(m.stamp_ns, self._joints, angles, speeds))
+        self._truth_pub.publish(convert.slip_vector(m.stamp_ns, self._base_frame, m.true_slip))
+        self._waiting_since = time.monotonic()
+
+    def _advance(self) -> None:
+        measurement = self._plant.step(self._command, self._period_ns)
+        self._step += 1
+        if self._step >= self._steps:
+            self._end()
+        else:
+            self._publish(measurement)
+
+    def _on_command(self, msg: JointState) -> None:
+        wheels = convert.side_speeds(msg, self._left, self._right)
+        if wheels is None:
+            self.get_logger().warn(f"/wheel_cmd lacks velocities for {self._joints}; ignored",
+                                   throttle_duration_sec=5.0)
+            return
+        if not all_finite(*wheels):
+            self.get_logger().warn(f"non-finite /wheel_cmd {tuple(wheels)} ignored", throttle_duration_sec=5.0)
+            return
+        if not self._lockstep:
+            self._command = wheels
+            return
+        if self._waiting_since is None:
+            return
+        stamp = convert.to_ns(msg.header.stamp)
+        if stamp == self._plant.time_ns:
+            self._command = wheels
+            self._advance()
+        elif stamp > self._plant.time_ns:
+            self.get_logger().warn(f"/wheel_cmd stamped {stamp} ns is ahead of the simulation "
+                                   f"({self._plant.time_ns} ns); ignored", throttle_duration_sec=5.0)
+
+    def _check_timeout(self) -> None:
+        if self._waiting_since is None or time.monotonic() - self._waiting_since < self._lockstep_timeout:
+            return
+        self._held += 1
+        self.get_logger().warn(
+            f"no /wheel_cmd for t={self._plant.time_ns / 1e9:.3f} s within {self._lockstep_timeout:g} s "
+            f"(wall clock); holding the last command", throttle_duration_sec=5.0)
+        self._advance()
+
+    def _free_step(self) -> None:
+        if self._waiting_since is not None:
+            self._advance()
+
+    def _end(self) -> None:
+        self._waiting_since = None
+        self._timer.cancel()
+        wall = time.monotonic() - self._started_wall
+        self._done_pub.publish(Empty())
+        for publisher in (self._odom_pub, self._joint_pub, self._truth_pub, self._done_pub, self._clock_pub):
+            if publisher is not None:
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+        simulated = self._plant.time_ns / 1e9
+        self.get_logger().info(
+            f"run complete: {self._step} steps, {simulated:g} s simulated in {wall:.2f} s wall "
+            f"(real-time factor {simulated / max(wall, 1e-9):.1f}), {self._held} step(s) with a held command")
+        self.finish(0)
+
+
+main = main_for(SkidSteerSim)
