@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 from .geometry import Pose2D
 from .kinematics import BodyTwist, Slip, WheelSpeeds
-from .tracker import TrackerOutput, WheelMapping, map_to_wheels, tracking_error
+from .tracker import TrackerOutput, WheelMapping, map_to_wheels, sideslip_reference, tracking_error
 from .trajectories import ReferenceSample
 
 _N, _Z, _P = -1.0, 0.0, 1.0
@@ -164,6 +164,7 @@ class FuzzyPidTracker:
 
     def update(self, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None, dt: float) -> TrackerOutput:
         slip = self.mapping.slip_used(estimate)
+        reference = sideslip_reference(reference, slip.sigma)
         error = tracking_error(pose, reference, slip.sigma)
         v = reference.v * math.cos(error.yaw) + self._longitudinal.update(error.x, dt)
         omega = reference.omega + self._heading.update(error.yaw + self.config.lateral_weight * error.y, dt)

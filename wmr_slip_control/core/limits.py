@@ -86,15 +86,28 @@ def limit_accel(command: WheelSpeeds, previous: WheelSpeeds, max_step: float) ->
         return WheelSpeeds(command.left * high, command.right * high), high, True
     change = max(abs(command.left - previous.left), abs(command.right - previous.right))
     blend = max_step / change
-    return (WheelSpeeds(previous.left + blend * (command.left - previous.left),
-                        previous.right + blend * (command.right - previous.right)), blend, False)
+    limited = WheelSpeeds(previous.left + blend * (command.left - previous.left),
+                          previous.right + blend * (command.right - previous.right))
+    # A blend between parallel commands (a pure slow-down or a reversal) keeps the curvature.
+    cross = limited.left * command.right - limited.right * command.left
+    parallel = abs(cross) <= 1e-12 * max(1.0, abs(limited.left) * abs(command.right) + abs(limited.right) * abs(command.left))
+    return limited, blend, parallel
 
 
 def limit_wheel_command(
     command: WheelSpeeds, previous: WheelSpeeds | None, limits: WheelCommandLimits, dt: float
 ) -> tuple[WheelSpeeds, LimitReport]:
     """Apply the speed limit, then the acceleration limit relative to ``previous`` (skipped when
-    there is no previous command or the limit is infinite)."""
+    there is no previous command or the limit is infinite).
+
+    Raises:
+        ValueError: for a non-finite command, or a non-positive or non-finite ``dt`` when the
+            acceleration limit applies.
+    """
+    if not (math.isfinite(command.left) and math.isfinite(command.right)):
+        raise ValueError(f"wheel command must be finite, got {command!r}")
+    if previous is not None and not math.isinf(limits.max_wheel_accel) and not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"acceleration limiting needs a positive time step, got dt={dt!r}")
     limited, speed_scale = limit_speed(command, limits.max_wheel_speed)
     if previous is None or math.isinf(limits.max_wheel_accel):
         return limited, LimitReport(speed_scale, 1.0, True)

@@ -199,6 +199,7 @@ class SkidSteerPlant:
         self.slip_field = slip_field
         # A slip that depends on time alone is the same at the two mid-point RK stages.
         self._spatial_slip = bool(slip_field.patches)
+        self._events = slip_field.schedule.event_times()
         self._rng = np.random.default_rng(config.noise.seed)
         self.time_ns = 0
         self._x, self._y, self._yaw = config.initial_pose
@@ -232,16 +233,14 @@ class SkidSteerPlant:
         cmd_left = min(max(command.left, -limit), limit)
         cmd_right = min(max(command.right, -limit), limit)
         dt = dt_ns / NS_PER_S
-        substeps = max(1, math.ceil(dt / self.config.max_substep - 1e-9))
-        h = dt / substeps
         yaw_start = self._yaw
         forward_integral = 0.0
         lateral_integral = 0.0
         angle_left_start = self._angle_left
         angle_right_start = self._angle_right
-        t0 = self.time_ns / NS_PER_S
-        for k in range(substeps):
-            forward, lateral = self._substep(t0 + k * h, h, cmd_left, cmd_right)
+        boundaries = self._substep_boundaries(dt_ns)
+        for start, end in zip(boundaries[:-1], boundaries[1:]):
+            forward, lateral = self._substep(start, end, cmd_left, cmd_right)
             forward_integral += forward
             lateral_integral += lateral
         self.time_ns += dt_ns
@@ -254,8 +253,21 @@ class SkidSteerPlant:
         )
         return self._last
 
-    def _substep(self, t: float, h: float, cmd_left: float, cmd_right: float) -> tuple[float, float]:
-        """Advance one sub-step; returns the integrals of the forward and lateral body speed."""
+    def _substep_boundaries(self, dt_ns: int) -> list[float]:
+        """Times (s) of equal sub-steps no longer than ``max_substep``, on whole nanoseconds so
+        that the step's ends are exact, plus every slip jump inside the step, so that each RK
+        step integrates a smooth slip."""
+        count = max(1, math.ceil(dt_ns / (self.config.max_substep * NS_PER_S) - 1e-9))
+        start_ns = self.time_ns
+        boundaries = [(start_ns + dt_ns * k // count) / NS_PER_S for k in range(count + 1)]
+        first, last = boundaries[0], boundaries[-1]
+        inside = [e for e in self._events if first < e < last and e not in boundaries]
+        return sorted(boundaries + inside) if inside else boundaries
+
+    def _substep(self, t: float, t_end: float, cmd_left: float, cmd_right: float) -> tuple[float, float]:
+        """Advance from ``t`` to ``t_end`` (s); returns the integrals of the forward and lateral
+        body speed. The last RK stage takes the slip just before ``t_end``, exactly at it."""
+        h = t_end - t
         limits = self.config.limits
         left = _wheel_motion(self._speed_left, cmd_left, limits, h)
         right = _wheel_motion(self._speed_right, cmd_right, limits, h)
@@ -282,7 +294,7 @@ class SkidSteerPlant:
             slip = slip_at(t + half, x3, y3, yaw3, geometry)
         k3 = _body_rates(r, b, wl_mid, wr_mid, slip, yaw3)
         x4, y4, yaw4 = x + h * k3[0], y + h * k3[1], yaw + h * k3[2]
-        slip = slip_at(t + h, x4, y4, yaw4, geometry)
+        slip = slip_at(t_end, x4, y4, yaw4, geometry, True)
         k4 = _body_rates(r, b, wl1, wr1, slip, yaw4)
         w = h / 6.0
         self._x = x + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])

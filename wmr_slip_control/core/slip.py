@@ -83,9 +83,10 @@ class Perturbation:
         left, right = np.random.default_rng(self.seed).uniform(0.0, 2.0 * math.pi, 2)
         object.__setattr__(self, "phases", (float(left), float(right)))
 
-    def at(self, t: float) -> tuple[float, float]:
-        """Added (left, right) slip at time ``t``."""
-        if not (self.start <= t < self.end):
+    def at(self, t: float, before: bool = False) -> tuple[float, float]:
+        """Added (left, right) slip at time ``t`` (just before ``t`` with ``before``)."""
+        inside = self.start < t <= self.end if before else self.start <= t < self.end
+        if not inside:
             return 0.0, 0.0
         arg = 2.0 * math.pi * self.frequency * (t - self.start)
         return (self.amplitude * math.sin(arg + self.phases[0]),
@@ -104,16 +105,23 @@ class SlipSchedule:
         if times != sorted(times):
             raise ValueError(f"slip steps must be in time order, got times {times}")
 
-    def at(self, t: float) -> Slip:
-        """Per-side slip and sigma at time ``t`` (s), before clipping."""
+    def event_times(self) -> tuple[float, ...]:
+        """Times at which the slip jumps: where an integrator must end a sub-step."""
+        times = [step.time for step in self.steps]
+        if self.perturbation is not None:
+            times += [self.perturbation.start, self.perturbation.end]
+        return tuple(sorted(set(times)))
+
+    def at(self, t: float, before: bool = False) -> Slip:
+        """Per-side slip and sigma at time ``t`` (s), before clipping; with ``before`` the value
+        just before ``t`` (the left limit at a jump), which the end of a sub-step needs."""
         left = right = sigma = 0.0
         for step in self.steps:
-            if t < step.time:
+            if t < step.time or (before and t == step.time):
                 break
             left, right, sigma = step.left, step.right, step.sigma
-        perturbation = self.perturbation
-        if perturbation is not None and perturbation.start <= t < perturbation.end:
-            d_left, d_right = perturbation.at(t)
+        if self.perturbation is not None:
+            d_left, d_right = self.perturbation.at(t, before)
             left += d_left
             right += d_right
         return Slip(left, right, sigma)
@@ -163,9 +171,11 @@ class SlipField:
     schedule: SlipSchedule = SlipSchedule()
     patches: tuple[OilPatch, ...] = ()
 
-    def side_slip(self, t: float, x: float, y: float, yaw: float, geometry: SkidSteerGeometry) -> Slip:
-        """Per-side longitudinal slip and body sigma for the robot at pose (x, y, yaw) at time t."""
-        base = self.schedule.at(t)
+    def side_slip(self, t: float, x: float, y: float, yaw: float, geometry: SkidSteerGeometry,
+                  before: bool = False) -> Slip:
+        """Per-side longitudinal slip and body sigma for the robot at pose (x, y, yaw) at time t
+        (just before t with ``before``; see :meth:`SlipSchedule.at`)."""
+        base = self.schedule.at(t, before)
         if not self.patches:
             left, right = base.left, base.right
             if MIN_WHEEL_SLIP <= left <= MAX_WHEEL_SLIP and MIN_WHEEL_SLIP <= right <= MAX_WHEEL_SLIP:

@@ -21,6 +21,10 @@ gives the control law (Eq. 38-39; derivation in docs/derivations.md):
 The twist is mapped to wheel speeds by the slip-compensated inverse kinematics (Eq. 35) and
 then limited by :mod:`.limits`, which keeps the curvature.
 
+A path's reference moves along its tangent, while the paper's error model (Eq. 28) lets the
+reference slip sideways like the robot; :func:`sideslip_reference` converts the first into the
+second, which makes Eq. 30 exact for sigma != 0 (docs/derivations.md).
+
 Extension (not in the paper, off by default): ``lateral_gain`` k_y adds ``k_y v_r y_e`` to omega,
 Kanayama's lateral feedback. The paper's law acts on y_e only through ``omega_r`` (in s5 and
 in v), so where the reference is straight (``omega_r = 0``) a lateral offset is never removed:
@@ -60,6 +64,23 @@ class TrackingError(NamedTuple):
     x: float
     y: float
     yaw: float
+
+
+def sideslip_reference(reference: ReferenceSample, sigma: float) -> ReferenceSample:
+    """The reference in the form the paper's error model assumes (Eq. 28), for lateral slip sigma.
+
+    Eq. 28 lets the reference itself slip: ``x_r' = v_r (cos theta_r + sigma sin theta_r)``. A
+    path's reference moves along its tangent instead. Both describe the same motion when the
+    reference heading is the body heading that makes a robot slipping by sigma move along the
+    tangent, and its speed is the corresponding forward speed:
+    ``theta_r' = theta_r + atan(sigma)``, ``v_r' = v_r / sqrt(1 + sigma^2)``, ``omega_r' = omega_r``
+    (sigma held constant, as the derivation of Eq. 30 does). With that substitution Eq. 30, and
+    with it the control law, are exact; without it a sideslip leaves a steady offset.
+    """
+    if sigma == 0.0:
+        return reference
+    return ReferenceSample(reference.x, reference.y, reference.yaw + math.atan(sigma),
+                           reference.v / math.sqrt(1.0 + sigma * sigma), reference.omega)
 
 
 def tracking_error(pose: Pose2D, reference: ReferenceSample, sigma: float = 0.0) -> TrackingError:
@@ -197,6 +218,7 @@ class SlidingModeTracker:
         """One control step of length ``dt`` (s) from the measured pose, the reference and the
         slip estimate (``None`` when there is none: no compensation)."""
         slip = self.mapping.slip_used(estimate)
+        reference = sideslip_reference(reference, slip.sigma)
         error = tracking_error(pose, reference, slip.sigma)
         try:
             demanded, s4, s5 = sliding_mode_twist(error, reference, slip.sigma, self.gains)

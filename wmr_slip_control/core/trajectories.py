@@ -26,6 +26,9 @@ Vector2Fn = Callable[[float], tuple[float, float]]
 HEADING_GRID_STEP = 0.01
 """Seconds between the points along which the heading is unwrapped; the tangent must turn
 by less than a quarter turn within one step (checked)."""
+HEADING_CHECKPOINT_EVERY = 100
+"""Grid points between stored headings: memory grows by one float per simulated second, and
+a look-up before the newest point re-walks at most this many points."""
 
 MIN_REFERENCE_SPEED = 1e-9
 """Below this speed (m/s) the tangent, hence the reference heading, is undefined."""
@@ -66,7 +69,9 @@ class ParametricTrajectory:
         self.velocity = velocity
         self.acceleration = acceleration
         self.name = name
-        self._grid_heading: list[float] = [self._tangent_angle(0.0)]
+        start = self._tangent_angle(0.0)
+        self._checkpoints: list[float] = [start]
+        self._newest = (0, start)
 
     def _tangent_angle(self, t: float) -> float:
         dx, dy = self.velocity(t)
@@ -75,17 +80,28 @@ class ParametricTrajectory:
         return math.atan2(dy, dx)
 
     def _heading_at_grid(self, index: int) -> float:
-        grid = self._grid_heading
-        while len(grid) <= index:
-            t_next = len(grid) * HEADING_GRID_STEP
-            turn = wrap_angle(self._tangent_angle(t_next) - grid[-1])
+        """Continuous heading at grid point ``index``: the sum of the tangent's turns from 0,
+        walked from the newest point or from the checkpoint below ``index``."""
+        newest = self._newest
+        at, heading = newest
+        if index < at:
+            at = index - index % HEADING_CHECKPOINT_EVERY
+            heading = self._checkpoints[at // HEADING_CHECKPOINT_EVERY]
+        while at < index:
+            at += 1
+            t = at * HEADING_GRID_STEP
+            turn = wrap_angle(self._tangent_angle(t) - heading)
             if abs(turn) > 0.5 * math.pi:
                 raise TrajectoryError(
                     f"{self.name}: tangent turns {turn:.3f} rad within {HEADING_GRID_STEP} s "
-                    f"near t={t_next:.3f} s (cusp or reversal)"
+                    f"near t={t:.3f} s (cusp or reversal)"
                 )
-            grid.append(grid[-1] + turn)
-        return grid[index]
+            heading += turn
+            if at % HEADING_CHECKPOINT_EVERY == 0 and at // HEADING_CHECKPOINT_EVERY == len(self._checkpoints):
+                self._checkpoints.append(heading)
+        if at > newest[0]:
+            self._newest = (at, heading)
+        return heading
 
     def heading(self, t: float) -> float:
         """Continuous reference heading in radians."""
@@ -200,6 +216,8 @@ def sine(
     """
     for label, value in (("speed_x", speed_x), ("amplitude", amplitude), ("wavelength", wavelength)):
         _positive(f"sine {label}", value)
+    for label, value in (("origin_x", origin_x), ("origin_y", origin_y)):
+        _finite(f"sine {label}", value)
     k = 2.0 * math.pi * speed_x / wavelength
 
     def position(t: float) -> tuple[float, float]:
@@ -217,6 +235,8 @@ def sine(
 def line(speed: float, start_x: float = 0.0, start_y: float = 0.0, start_yaw: float = 0.0) -> ParametricTrajectory:
     """A straight line at constant speed from the start pose (omega_r = 0 throughout)."""
     _positive("line speed", speed)
+    for name, value in (("start_x", start_x), ("start_y", start_y), ("start_yaw", start_yaw)):
+        _finite(f"line {name}", value)
     vx = speed * math.cos(start_yaw)
     vy = speed * math.sin(start_yaw)
 

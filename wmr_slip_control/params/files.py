@@ -8,8 +8,10 @@ A params file maps node names to ``ros__parameters``; nested mappings are dotted
           max_wheel_speed: 80.0      # -> "limits.max_wheel_speed"
 
 For one node, the sections that apply are ``/**`` (or ``**``) and the node's own name (with
-or without a leading ``/``); within a file the node's own section wins over the wildcard, and
-a later file wins over an earlier one, as with several ``--params-file`` arguments.
+or without a leading ``/``). As in rcl, values are kept per section name in the order in which
+each name first appears (over all files); a later value under the same name replaces an earlier
+one; then the matching sections are applied in that order. So a later file wins over an earlier
+one, and a wildcard section does not lose to a node section merely for being a wildcard.
 """
 
 from __future__ import annotations
@@ -68,15 +70,20 @@ def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def node_overrides(paths: Sequence[Path], node: str) -> dict[str, Any]:
-    """The parameter values ``--params-file path ...`` would give node ``node``."""
-    merged: dict[str, Any] = {}
-    own_names = (node, "/" + node)
+    """The parameter values ``--params-file path ...`` would give node ``node``.
+
+    Section names are kept as written: rcl treats ``tracker`` and ``/tracker`` (and ``**`` and
+    ``/**``) as different entries, each placed where it first appears.
+    """
+    sections: dict[str, dict[str, Any]] = {}
     for path in paths:
-        sections = read_params_file(path)
-        for key in WILDCARDS:
-            merged.update(sections.get(key, {}))
-        for key in own_names:
-            merged.update(sections.get(key, {}))
+        for name, values in read_params_file(path).items():
+            sections.setdefault(name, {}).update(values)
+    matching = (*WILDCARDS, node, "/" + node)
+    merged: dict[str, Any] = {}
+    for name, values in sections.items():
+        if name in matching:
+            merged.update(values)
     return merged
 
 
