@@ -6,5 +6,6 @@ of this test session's own before anything imports rclpy.
 
 import os
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+from wmr_slip_control.tools.launch import ros_environment, session_domain_id
+
+os.environ.update(ros_environment(session_domain_id()))

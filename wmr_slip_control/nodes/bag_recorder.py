@@ -10,6 +10,8 @@ node reports per topic how many messages it received and wrote.
 
 from __future__ import annotations
 
+from typing import Any
+
 import importlib
 import time
 from pathlib import Path
@@ -39,8 +41,8 @@ def _bag_qos(profile: QoSProfile) -> Qos:
 
 
 class BagRecorder(WmrNode):
-    def __init__(self) -> None:
-        super().__init__("bag_recorder")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("bag_recorder", **node_options)
         values = declare(self, BAG_RECORDER)
         try:
             self._bag = BagWriter(Path(values["output"]), compression=values["compression"],

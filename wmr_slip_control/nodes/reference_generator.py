@@ -12,6 +12,8 @@ finds the reference of exactly its odometry's stamp. On the wall clock it publis
 
 from __future__ import annotations
 
+from typing import Any
+
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 
@@ -24,8 +26,8 @@ from .runtime import WmrNode, main_for
 
 
 class ReferenceGenerator(WmrNode):
-    def __init__(self) -> None:
-        super().__init__("reference_generator")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("reference_generator", **node_options)
         values = declare(self, REFERENCE_GENERATOR)
         self._runtime = RuntimeParameters(self, REFERENCE_GENERATOR, values, self._reconfigure)
         self._frame = values["frame_id"]

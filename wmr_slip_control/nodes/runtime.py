@@ -8,7 +8,7 @@ run, the recorder after the stop topic) completes :attr:`WmrNode.done` with its 
 from __future__ import annotations
 
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -32,8 +32,8 @@ def _executor() -> EventsExecutor:
 class WmrNode(Node):
     """A node that can end its own process with an exit code."""
 
-    def __init__(self, name: str, **kwargs) -> None:  # noqa: ANN003 - forwarded to rclpy's Node
-        super().__init__(name, **kwargs)
+    def __init__(self, name: str, **node_options: Any) -> None:
+        super().__init__(name, **node_options)
         self.done = Future()
 
     def finish(self, exit_code: int = 0) -> None:

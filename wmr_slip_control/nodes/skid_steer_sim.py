@@ -13,6 +13,8 @@ command. Either way it ends after ``duration``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
 
 from rclpy.duration import Duration
@@ -39,8 +41,8 @@ ACK_TIMEOUT = 2.0
 
 
 class SkidSteerSim(WmrNode):
-    def __init__(self) -> None:
-        super().__init__("skid_steer_sim")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("skid_steer_sim", **node_options)
         values = declare(self, SKID_STEER_SIM)
         if values["publish_clock"] and self.get_parameter("use_sim_time").value:
             raise ParameterError("skid_steer_sim: invalid use_sim_time: the node that publishes /clock "

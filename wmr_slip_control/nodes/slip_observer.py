@@ -10,6 +10,8 @@ the observer restarts.
 
 from __future__ import annotations
 
+from typing import Any
+
 from collections import deque
 
 from geometry_msgs.msg import Vector3Stamped
@@ -30,8 +32,8 @@ PAIR_BUFFER = 50
 
 
 class SlipObserverNode(WmrNode):
-    def __init__(self) -> None:
-        super().__init__("slip_observer")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("slip_observer", **node_options)
         values = declare(self, SLIP_OBSERVER)
         self._runtime = RuntimeParameters(self, SLIP_OBSERVER, values, self._reconfigure)
         self._observer = SlidingModeSlipObserver(observer_config(values))

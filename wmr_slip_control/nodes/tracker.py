@@ -19,6 +19,8 @@ Watchdogs (node clock, so simulated time in simulation; 0 disables each):
 
 from __future__ import annotations
 
+from typing import Any
+
 from collections import OrderedDict
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
@@ -53,8 +55,8 @@ class _Stamped(OrderedDict):
 
 
 class TrackerNode(WmrNode):
-    def __init__(self) -> None:
-        super().__init__("tracker")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("tracker", **node_options)
         values = declare(self, TRACKER)
         self._runtime = RuntimeParameters(self, TRACKER, values, self._reconfigure)
         self._left = values["left_joints"]

@@ -49,7 +49,8 @@ def run(scenario: Path, output: Path, domain_id: int, timeout: float, extra: Seq
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         for name in START_ORDER:
-            params = {"output": str(output.resolve())} if name == RECORDER else None
+            # "node:name" keeps the value under the node's own section, which no wildcard overrides.
+            params = {f"{RECORDER}:output": str(output.resolve())} if name == RECORDER else None
             children.append(start(name, node_command(name, node_files(name, scenario, extra), params), env, sink))
         by_name = {child.name: child for child in children}
         deadline = time.monotonic() + timeout

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Sequence
 
+from ..params.scenario import config_dir
+
 PACKAGE = "wmr_slip_control"
 
 
@@ -30,11 +32,17 @@ def session_domain_id() -> int:
     return 1 + os.getpid() % 100
 
 
+def loopback_profile() -> Path:
+    """The Fast DDS profile that binds every socket to 127.0.0.1 (config/fastdds_localhost.xml)."""
+    return config_dir() / "fastdds_localhost.xml"
+
+
 def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """The environment of a child process: loopback-only discovery in ``domain_id``."""
+    """The environment of a child process: loopback-only discovery and transports in ``domain_id``."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(loopback_profile())
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.pop("ROS_STATIC_PEERS", None)
     env["PYTHONUNBUFFERED"] = "1"

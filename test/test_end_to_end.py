@@ -1,0 +1,108 @@
+"""The real executables with the shipped YAMLs, started by wmr_bringup, and the bag they leave."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from wmr_slip_control.params.scenario import load_scenario
+from wmr_slip_control.core.simulator import simulate
+from wmr_slip_control.tools.launch import find_executable
+
+CONTRACT = {
+    "/reference": "nav_msgs/msg/Odometry", "/reference/path": "nav_msgs/msg/Path", "/odom": "nav_msgs/msg/Odometry",
+    "/joint_states": "sensor_msgs/msg/JointState", "/slip_estimate": "geometry_msgs/msg/Vector3Stamped",
+    "/wheel_cmd": "sensor_msgs/msg/JointState", "/tracker/error": "geometry_msgs/msg/Vector3Stamped",
+    "/tracker/cmd_twist": "geometry_msgs/msg/TwistStamped", "/sim/slip_truth": "geometry_msgs/msg/Vector3Stamped",
+    "/clock": "rosgraph_msgs/msg/Clock", "/sim/done": "std_msgs/msg/Empty",
+}
+STEPS = 150
+
+
+def _short(tmp_path: Path, seconds: float = STEPS / 100) -> Path:
+    path = tmp_path / "short.yaml"
+    path.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {seconds}\n")
+    return path
+
+
+def _bringup(scenario: str, output: Path, extra: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([str(find_executable("wmr_bringup")), scenario, "--output", str(output),
+                           "--params-file", str(extra), "--quiet"], capture_output=True, text=True, timeout=300)
+
+
+def _contents(bag: Path) -> dict[str, list]:
+    topics: dict[str, list] = {}
+    with AnyReader([bag]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == CONTRACT
+        for connection, _t, raw in reader.messages():
+            topics.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))
+    return topics
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("e2e")
+    extra = _short(tmp)
+    runs = []
+    for name in ("first", "second"):
+        completed = _bringup("paper_circle", tmp / name, extra)
+        assert completed.returncode == 0, completed.stderr + completed.stdout
+        runs.append((completed, tmp / name))
+    return extra, runs
+
+
+def test_bringup_runs_the_scenario_and_prints_the_bag_last(two_runs):
+    _extra, runs = two_runs
+    completed, bag = runs[0]
+    assert completed.stdout.strip().splitlines()[-1] == f"bag: {bag}"
+    topics = _contents(bag)
+    for topic in ("/odom", "/joint_states", "/reference", "/slip_estimate", "/wheel_cmd", "/tracker/error",
+                  "/tracker/cmd_twist", "/sim/slip_truth", "/clock"):
+        assert len(topics[topic]) == STEPS, topic
+    assert len(topics["/sim/done"]) == 1 and len(topics["/reference/path"]) == 1
+
+
+def test_the_ros_trajectory_equals_the_offline_simulation(two_runs):
+    extra, runs = two_runs
+    topics = _contents(runs[0][1])
+    expected = simulate(load_scenario("paper_circle", extra=[extra]))
+    odom = sorted(topics["/odom"], key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+    x = np.array([m.pose.pose.position.x for m in odom])
+    y = np.array([m.pose.pose.position.y for m in odom])
+    assert np.max(np.abs(x - expected["x"])) < 1e-9
+    assert np.max(np.abs(y - expected["y"])) < 1e-9
+
+
+def test_two_runs_give_identical_messages_on_every_topic(two_runs):
+    _extra, runs = two_runs
+    first, second = (_contents(bag) for _completed, bag in runs)
+    assert first.keys() == second.keys()
+    for topic in first:
+        assert len(first[topic]) == len(second[topic]), topic
+        for a, b in zip(first[topic], second[topic]):
+            assert repr(a) == repr(b), topic
+
+
+def test_ctrl_c_stops_every_node_and_still_leaves_a_finished_bag(tmp_path):
+    extra = _short(tmp_path, seconds=600.0)
+    output = tmp_path / "interrupted"
+    bringup = subprocess.Popen([str(find_executable("wmr_bringup")), "paper_circle", "--output", str(output),
+                                "--params-file", str(extra), "--quiet"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    time.sleep(8.0)
+    bringup.send_signal(signal.SIGINT)
+    out, err = bringup.communicate(timeout=60)
+    assert bringup.returncode != 0
+    assert "interrupted; all nodes stopped" in err
+    assert out.strip().splitlines()[-1] == f"bag: {output}"
+    leftovers = subprocess.run(["pgrep", "-f", str(extra)], capture_output=True, text=True).stdout.split()
+    assert leftovers == []
+    assert (output / "metadata.yaml").is_file()
+    with AnyReader([output]) as reader:
+        assert sum(c.msgcount for c in reader.connections if c.topic == "/odom") > 0
