@@ -31,6 +31,7 @@ setup(
             "bag_recorder = wmr_slip_control.nodes.bag_recorder:main",
             "wmr_bringup = wmr_slip_control.tools.bringup:main",
             "wmr_paper = wmr_slip_control.tools.paper:main",
+            "wmr_evaluate = wmr_slip_control.tools.evaluate:main",
         ],
     },
 )

@@ -10,11 +10,11 @@ import pytest
 from wmr_slip_control.core.evaluation import TRACKING_VARIABLES, RunSeries, evaluate_run
 from wmr_slip_control.core.metrics import (
     Window,
-    change_times,
+    change_episodes,
     chattering_index,
     response_metrics,
     rms,
-    settling_after_changes,
+    settling_after,
 )
 
 DT = 1e-3
@@ -187,33 +187,43 @@ def first_order_estimate(t, truth, tau):
     return estimate
 
 
-def test_change_times_and_settling_of_a_first_order_estimate():
+def test_change_episodes_and_settling_of_a_first_order_estimate():
     # Truth 0 -> 0.4 at 1 s -> 0.1 at 3 s; estimate first order with tau = 0.05 s, band 0.02:
     # settling tau ln(0.4 / 0.02) = tau ln 20 after the first step, and
     # tau ln(|e(3) - 0.1| / 0.02) with e(3) = 0.4 (1 - exp(-2 / tau)) ~ 0.4 after the second.
     tau = 0.05
     truth = np.where(T < 1.0, 0.0, np.where(T < 3.0, 0.4, 0.1))
     estimate = first_order_estimate(T, truth, tau)
-    changes = change_times(T, truth, 0.02)
-    assert changes == [1.0, 3.0]
-    settling = settling_after_changes(T, estimate, truth, changes, 0.02)
+    episodes = change_episodes(T, [truth])
+    assert episodes == [(1.0, 1.0), (3.0, 3.0)]
+    settling = settling_after(T, estimate, truth, [(1.0, 3.0), (3.0, math.inf)], 0.02)
     assert settling[0] == pytest.approx(tau * math.log(20.0), abs=DT)
     gap = estimate[int(round(3.0 / DT)) - 1] - 0.1
     assert settling[1] == pytest.approx(tau * math.log(gap / 0.02), abs=DT)
     assert settling[1] == pytest.approx(tau * math.log(15.0), abs=DT)
 
 
-def test_change_times_ignore_jumps_below_the_threshold():
+def test_change_episodes_ignore_changes_below_the_tolerance():
     truth = np.where(T < 1.0, 0.0, 0.015)
-    assert change_times(T, truth, 0.02) == []
+    assert change_episodes(T, [truth], tolerance=0.02) == []
+
+
+def test_a_continuous_perturbation_is_one_episode_and_separate_steps_are_separate():
+    # A step at 1 s, then a sine from 2 s to 3 s: samples change continuously inside it.
+    sine = np.where((T >= 2.0) & (T < 3.0), 0.05 * np.sin(2 * np.pi * (T - 2.0) + 0.3), 0.0)
+    truth = np.where(T < 1.0, 0.0, 0.4) + sine
+    episodes = change_episodes(T, [truth])
+    assert episodes[0] == (1.0, 1.0)
+    assert episodes[1][0] == pytest.approx(2.0) and episodes[1][1] == pytest.approx(3.0)
+    assert len(episodes) == 2
 
 
 def test_settling_is_nan_when_the_estimate_never_gets_there():
     truth = np.where(T < 1.0, 0.0, 0.4)
     estimate = np.zeros_like(truth)
-    assert all(math.isnan(s) for s in settling_after_changes(T, estimate, truth, [1.0], 0.02))
+    assert all(math.isnan(s) for s in settling_after(T, estimate, truth, [(1.0, math.inf)], 0.02))
     # ... and 0 when it is already there.
-    assert settling_after_changes(T, truth, truth, [1.0], 0.02) == [0.0]
+    assert settling_after(T, truth, truth, [(1.0, math.inf)], 0.02) == [0.0]
 
 
 # ----------------------------------------------------------------------------- evaluate_run
@@ -277,12 +287,16 @@ def test_evaluate_run_gives_none_for_did_not_settle():
 
 def test_evaluate_run_starts_one_settling_interval_per_burst_of_changes():
     # s_L: one step at 1 s. s_R: the step at 1 s, then a burst of +-0.05 flips (every sample a
-    # change) from 3 s to 4 s, which counts once, at its first sample.
+    # change) from 3 s to 4 s, which is one episode. Episodes are those of the true slip as a
+    # whole, so every variable is timed from the same ones; settling counts from an episode's end.
     settling = evaluate_run(synthetic_series(), (Window("whole", 0.0, 10.0),))["slip_settling"]
-    assert [e["change_at"] for e in settling["s_L"]] == [1.0]
+    for name in ("s_L", "s_R", "alpha"):
+        assert [e["change_at"] for e in settling[name]] == [1.0, 3.0]
+    # The burst ends with the jump back to 0.4 at the 4.0 s sample.
+    assert settling["s_R"][1]["settled_from"] == pytest.approx(4.0)
     assert settling["s_L"][0]["settling_time"] == pytest.approx(0.05 * math.log(20.0), abs=0.01)
-    assert [e["change_at"] for e in settling["s_R"]] == [1.0, 3.0]
-    assert settling["alpha"] == []
+    assert settling["s_L"][1]["settling_time"] == 0.0
+    assert settling["alpha"][0]["settling_time"] == 0.0
 
 
 def test_evaluate_run_skips_missing_variables():

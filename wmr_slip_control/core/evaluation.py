@@ -14,11 +14,11 @@ import numpy as np
 from .metrics import (
     FloatArray,
     Window,
-    change_times,
+    change_episodes,
     chattering_index,
     response_metrics,
     rms,
-    settling_after_changes,
+    settling_after,
     window_mask,
 )
 
@@ -33,10 +33,13 @@ TRACKING_VARIABLES = (
 """The five variables of the paper's tables; v and omega are deviations from v_r and omega_r."""
 
 SLIP_VARIABLES = (("s_L", ""), ("s_R", ""), ("alpha", "rad"))
-SLIP_CHANGE_THRESHOLD = 0.02
-"""A jump of the true slip by more than this between two samples counts as a change."""
 SLIP_SETTLING_BAND = 0.02
 """An estimate has settled once it stays within this of the truth."""
+
+
+def slip_episodes(t: FloatArray, *truth: FloatArray) -> list[tuple[float, float]]:
+    """The intervals in which the true slip changes (:func:`~.metrics.change_episodes`)."""
+    return change_episodes(t, truth)
 
 
 @dataclass
@@ -65,7 +68,7 @@ def evaluate_run(series: RunSeries, windows: tuple[Window, ...]) -> dict[str, An
     """Every indicator of a run, as plain JSON-ready data (``None`` for "did not settle").
 
     Layout: ``{"windows": {name: {"start", "end", "tracking": {var: {...}}, "slip": {var:
-    {"rmse", "max"}}}}, "slip_settling": {var: [{"change_at", "settling_time"}]},
+    {"rmse", "max"}}}}, "slip_settling": {var: [{"change_at", "settled_from", "settling_time"}]},
     "chattering_index": {"left", "right"}, "saturated_share"}``.
     """
     result: dict[str, Any] = {"windows": {}}
@@ -90,15 +93,17 @@ def evaluate_run(series: RunSeries, windows: tuple[Window, ...]) -> dict[str, An
                 entry["slip"][name] = {"rmse": rms(error), "max": float(np.abs(error).max())}
         result["windows"][window.name] = entry
     settling: dict[str, list[dict[str, float | None]]] = {}
-    for name, _unit in SLIP_VARIABLES:
-        if name in series.estimate and name in series.truth:
-            changes = change_times(t, series.truth[name], SLIP_CHANGE_THRESHOLD)
-            # A continuously varying truth (the perturbation) gives a change at every sample;
-            # only the first of a run of consecutive changes starts a settling interval.
-            starts = [c for i, c in enumerate(changes) if i == 0 or c - changes[i - 1] > 0.5]
-            times = settling_after_changes(t, series.estimate[name], series.truth[name], starts,
-                                           SLIP_SETTLING_BAND)
-            settling[name] = [{"change_at": c, "settling_time": _finite_or_none(s)} for c, s in zip(starts, times)]
+    pairs = [name for name, _unit in SLIP_VARIABLES if name in series.estimate and name in series.truth]
+    if pairs:
+        episodes = slip_episodes(t, *(series.truth[name] for name in pairs))
+        # Settling is counted from the end of each change (a step's instant, a perturbation's
+        # last sample) until the next change begins.
+        intervals = [(end, next_start) for (_s, end), (next_start, _e)
+                     in zip(episodes, [*episodes[1:], (math.inf, math.inf)])]
+        for name in pairs:
+            times = settling_after(t, series.estimate[name], series.truth[name], intervals, SLIP_SETTLING_BAND)
+            settling[name] = [{"change_at": start, "settled_from": end, "settling_time": _finite_or_none(s)}
+                              for (start, end), s in zip(episodes, times)]
     result["slip_settling"] = settling
     result["chattering_index"] = {side: chattering_index(values) for side, values in series.commands.items()}
     result["saturated_share"] = (float(series.saturated.mean())

@@ -113,21 +113,34 @@ def chattering_index(command: FloatArray) -> float:
     return float(np.sqrt(np.mean(second * second)))
 
 
-def change_times(t: FloatArray, signal: FloatArray, threshold: float) -> list[float]:
-    """Times at which ``signal`` jumps by more than ``threshold`` between two samples."""
-    jumps = np.flatnonzero(np.abs(np.diff(signal)) > threshold)
-    return [float(t[i + 1]) for i in jumps]
+def change_episodes(t: FloatArray, signals: Sequence[FloatArray], tolerance: float = 1e-6,
+                    gap: float = 0.1) -> list[tuple[float, float]]:
+    """Intervals in which any of ``signals`` changes: samples that differ from the previous one by
+    more than ``tolerance``, grouped while less than ``gap`` seconds apart. Each episode is
+    (time of its first changed sample, time of its last); a step gives (t_step, t_step), a
+    continuous perturbation one episode over its whole length."""
+    if t.size < 2:
+        return []
+    changed = np.zeros(t.size - 1, dtype=bool)
+    for signal in signals:
+        changed |= np.abs(np.diff(signal)) > tolerance
+    times = t[1:][changed]
+    episodes: list[tuple[float, float]] = []
+    for time in times:
+        if episodes and time - episodes[-1][1] < gap:
+            episodes[-1] = (episodes[-1][0], float(time))
+        else:
+            episodes.append((float(time), float(time)))
+    return episodes
 
 
-def settling_after_changes(
-    t: FloatArray, estimate: FloatArray, truth: FloatArray, changes: Sequence[float], band: float
-) -> list[float]:
-    """For each change time, seconds until ``|estimate - truth|`` stays within ``band`` up to the
-    next change (``nan`` if it never does)."""
+def settling_after(t: FloatArray, estimate: FloatArray, truth: FloatArray,
+                   intervals: Sequence[tuple[float, float]], band: float) -> list[float]:
+    """For each interval (from, to): seconds from ``from`` until ``|estimate - truth|`` stays
+    within ``band`` up to ``to`` (``nan`` if it never does)."""
     results = []
-    boundaries = [*changes, math.inf]
     error = np.abs(estimate - truth)
-    for start, end in zip(boundaries[:-1], boundaries[1:]):
+    for start, end in intervals:
         mask = (t >= start) & (t < end)
         if not mask.any():
             results.append(math.nan)

@@ -19,6 +19,9 @@ read or written here, and only here:
     ``twist.linear.x`` v (m/s) and ``twist.angular.z`` omega (rad/s) after saturation.
 ``rosgraph_msgs/msg/Clock`` on ``/clock``: ``clock``.
 ``nav_msgs/msg/Path`` on ``/reference/path``: ``poses[].pose`` and their stamps.
+
+The readers live in :mod:`wmr_slip_control.messages` (no ROS import, shared with the offline
+tools) and are re-exported here.
 """
 
 from __future__ import annotations
@@ -31,22 +34,23 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 
-from ..core.geometry import Pose2D, quaternion_to_yaw, yaw_to_quaternion
+from ..core.geometry import yaw_to_quaternion
 from ..core.kinematics import BodyTwist, Slip, WheelSpeeds
-from ..core.observer import ObserverInput, SlipEstimate
+from ..core.observer import SlipEstimate
 from ..core.plant import PlantMeasurement
 from ..core.tracker import TrackingError
 from ..core.trajectories import ReferenceSample
+from ..messages import NS_PER_S, observer_input, pose_of, reference_of, side_speeds, slip_of, to_ns
 
-NS_PER_S = 1_000_000_000
+__all__ = [
+    "error_vector", "joint_state", "observer_input", "odometry", "pose_of", "reference_odometry",
+    "reference_of", "reference_path", "side_speeds", "slip_of", "slip_vector", "to_ns", "to_time",
+    "twist_stamped", "wheel_command",
+]
 
 
 def to_time(stamp_ns: int) -> Time:
     return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
-
-
-def to_ns(stamp: Time) -> int:
-    return stamp.sec * NS_PER_S + stamp.nanosec
 
 
 def _set_pose(msg: Odometry, x: float, y: float, yaw: float) -> None:
@@ -68,12 +72,6 @@ def odometry(m: PlantMeasurement, odom_frame: str, base_frame: str) -> Odometry:
     return msg
 
 
-def pose_of(msg: Odometry) -> Pose2D:
-    p = msg.pose.pose.position
-    q = msg.pose.pose.orientation
-    return Pose2D(p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w))
-
-
 def reference_odometry(sample: ReferenceSample, stamp_ns: int, frame: str) -> Odometry:
     msg = Odometry()
     msg.header.stamp = to_time(stamp_ns)
@@ -82,12 +80,6 @@ def reference_odometry(sample: ReferenceSample, stamp_ns: int, frame: str) -> Od
     msg.twist.twist.linear.x = sample.v
     msg.twist.twist.angular.z = sample.omega
     return msg
-
-
-def reference_of(msg: Odometry) -> ReferenceSample:
-    pose = pose_of(msg)
-    twist = msg.twist.twist
-    return ReferenceSample(pose.x, pose.y, pose.yaw, twist.linear.x, twist.angular.z)
 
 
 def reference_path(samples: Sequence[tuple[int, ReferenceSample]], frame: str) -> Path:
@@ -117,28 +109,9 @@ def joint_state(stamp_ns: int, names: Sequence[str], positions: Sequence[float] 
     return msg
 
 
-def side_speeds(msg: JointState, left: Sequence[str], right: Sequence[str]) -> WheelSpeeds | None:
-    """Mean velocity of each side's joints, or ``None`` if a joint or its velocity is missing."""
-    if len(msg.velocity) != len(msg.name):
-        return None
-    index = {name: i for i, name in enumerate(msg.name)}
-    try:
-        left_values = [msg.velocity[index[name]] for name in left]
-        right_values = [msg.velocity[index[name]] for name in right]
-    except KeyError:
-        return None
-    return WheelSpeeds(sum(left_values) / len(left_values), sum(right_values) / len(right_values))
-
-
 def wheel_command(stamp_ns: int, wheels: WheelSpeeds, left: Sequence[str], right: Sequence[str]) -> JointState:
     return joint_state(stamp_ns, [*left, *right], None,
                        [wheels.left] * len(left) + [wheels.right] * len(right))
-
-
-def observer_input(odom: Odometry, wheels: WheelSpeeds) -> ObserverInput:
-    pose = pose_of(odom)
-    return ObserverInput(to_ns(odom.header.stamp), pose.x, pose.y, pose.yaw, odom.twist.twist.linear.x,
-                         wheels.left, wheels.right)
 
 
 def slip_vector(stamp_ns: int, frame: str, slip: Slip | SlipEstimate) -> Vector3Stamped:
@@ -147,11 +120,6 @@ def slip_vector(stamp_ns: int, frame: str, slip: Slip | SlipEstimate) -> Vector3
     msg.header.frame_id = frame
     msg.vector.x, msg.vector.y, msg.vector.z = slip.left, slip.right, math.atan(slip.sigma)
     return msg
-
-
-def slip_of(msg: Vector3Stamped) -> Slip:
-    v = msg.vector
-    return Slip(v.x, v.y, math.tan(v.z))
 
 
 def error_vector(stamp_ns: int, frame: str, error: TrackingError) -> Vector3Stamped:
