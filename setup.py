@@ -32,6 +32,7 @@ setup(
             "wmr_bringup = wmr_slip_control.tools.bringup:main",
             "wmr_paper = wmr_slip_control.tools.paper:main",
             "wmr_evaluate = wmr_slip_control.tools.evaluate:main",
+            "wmr_replay = wmr_slip_control.tools.replay:main",
         ],
     },
 )

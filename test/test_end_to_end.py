@@ -62,9 +62,11 @@ def test_bringup_runs_the_scenario_and_prints_the_bag_last(two_runs):
     completed, bag = runs[0]
     assert completed.stdout.strip().splitlines()[-1] == f"bag: {bag}"
     topics = _contents(bag)
-    for topic in ("/odom", "/joint_states", "/reference", "/slip_estimate", "/wheel_cmd", "/tracker/error",
+    for topic in ("/odom", "/joint_states", "/slip_estimate", "/wheel_cmd", "/tracker/error",
                   "/tracker/cmd_twist", "/sim/slip_truth", "/clock"):
         assert len(topics[topic]) == STEPS, topic
+    # The reference generator runs one tick ahead on simulated time.
+    assert len(topics["/reference"]) == STEPS + 1
     assert len(topics["/sim/done"]) == 1 and len(topics["/reference/path"]) == 1
 
 

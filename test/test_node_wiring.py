@@ -154,7 +154,7 @@ def test_tracker_node_in_exact_sync_reproduces_the_offline_commands(harness, ord
             (result["cmd_v"][k], result["cmd_omega"][k]), rel=1e-9, abs=1e-9)
 
 
-def test_reference_generator_publishes_on_every_clock_tick_with_its_stamp(harness):
+def test_reference_generator_publishes_one_tick_ahead_on_simulated_time(harness):
     harness.add(ReferenceGenerator(context=harness.context,
                                    cli_args=params_args(CONFIG / "reference_generator.yaml", SCENARIO)))
     references = harness.listen("/reference", Odometry)
@@ -165,8 +165,11 @@ def test_reference_generator_publishes_on_every_clock_tick_with_its_stamp(harnes
     ticks = [k * 10_000_000 for k in range(30)]
     for k, stamp in enumerate(ticks):
         harness.clock(stamp)
-        assert harness.spin_until(lambda: len(references) == k + 1), f"no reference for tick {k}"
-    for msg, stamp in zip(references, ticks):
+        # The first tick publishes its own reference and the next one; every later tick the next one.
+        assert harness.spin_until(lambda: len(references) == k + 2), f"no reference for tick {k}"
+    expected_stamps = [*ticks, ticks[-1] + 10_000_000]
+    assert [convert.to_ns(m.header.stamp) for m in references] == expected_stamps
+    for msg, stamp in zip(references, expected_stamps):
         want = trajectory.sample(stamp * 1e-9)
         got = convert.reference_of(msg)
         assert convert.to_ns(msg.header.stamp) == stamp and msg.header.frame_id == "odom"

@@ -200,6 +200,10 @@ class SkidSteerPlant:
         # A slip that depends on time alone is the same at the two mid-point RK stages.
         self._spatial_slip = bool(slip_field.patches)
         self._events = slip_field.schedule.event_times()
+        limits = config.limits
+        # Without lag or acceleration cap a wheel holds its command over the whole sub-step.
+        self._ideal_wheels = limits.motor_time_constant == 0.0 and math.isinf(limits.max_wheel_accel)
+        self._substep_ns = config.max_substep * NS_PER_S
         self._rng = np.random.default_rng(config.noise.seed)
         self.time_ns = 0
         self._x, self._y, self._yaw = config.initial_pose
@@ -257,9 +261,11 @@ class SkidSteerPlant:
         """Times (s) of equal sub-steps no longer than ``max_substep``, on whole nanoseconds so
         that the step's ends are exact, plus every slip jump inside the step, so that each RK
         step integrates a smooth slip."""
-        count = max(1, math.ceil(dt_ns / (self.config.max_substep * NS_PER_S) - 1e-9))
+        count = max(1, math.ceil(dt_ns / self._substep_ns - 1e-9))
         start_ns = self.time_ns
         boundaries = [(start_ns + dt_ns * k // count) / NS_PER_S for k in range(count + 1)]
+        if not self._events:
+            return boundaries
         first, last = boundaries[0], boundaries[-1]
         inside = [e for e in self._events if first < e < last and e not in boundaries]
         return sorted(boundaries + inside) if inside else boundaries
@@ -268,15 +274,21 @@ class SkidSteerPlant:
         """Advance from ``t`` to ``t_end`` (s); returns the integrals of the forward and lateral
         body speed. The last RK stage takes the slip just before ``t_end``, exactly at it."""
         h = t_end - t
-        limits = self.config.limits
-        left = _wheel_motion(self._speed_left, cmd_left, limits, h)
-        right = _wheel_motion(self._speed_right, cmd_right, limits, h)
-        travel_left = left.angle_increment(h)
-        travel_right = right.angle_increment(h)
-        wl0, wl1 = left.speed(0.0), left.speed(h)
-        wr0, wr1 = right.speed(0.0), right.speed(h)
-        wl_mid = (6.0 * travel_left / h - wl0 - wl1) * 0.25
-        wr_mid = (6.0 * travel_right / h - wr0 - wr1) * 0.25
+        if self._ideal_wheels:
+            wl0 = wl_mid = wl1 = cmd_left
+            wr0 = wr_mid = wr1 = cmd_right
+            travel_left = cmd_left * h
+            travel_right = cmd_right * h
+        else:
+            limits = self.config.limits
+            left = _wheel_motion(self._speed_left, cmd_left, limits, h)
+            right = _wheel_motion(self._speed_right, cmd_right, limits, h)
+            travel_left = left.angle_increment(h)
+            travel_right = right.angle_increment(h)
+            wl0, wl1 = left.speed(0.0), left.speed(h)
+            wr0, wr1 = right.speed(0.0), right.speed(h)
+            wl_mid = (6.0 * travel_left / h - wl0 - wl1) * 0.25
+            wr_mid = (6.0 * travel_right / h - wr0 - wr1) * 0.25
 
         geometry = self.config.geometry
         slip_at = self.slip_field.side_slip
@@ -284,17 +296,21 @@ class SkidSteerPlant:
         b = geometry.track_width
         half = 0.5 * h
         x, y, yaw = self._x, self._y, self._yaw
+        # Sub-steps end at every slip jump, so a slip that is constant after t is constant up to t_end.
+        constant = self.slip_field.constant_after(t)
         slip = slip_at(t, x, y, yaw, geometry)
         k1 = _body_rates(r, b, wl0, wr0, slip, yaw)
         x2, y2, yaw2 = x + half * k1[0], y + half * k1[1], yaw + half * k1[2]
-        slip = slip_at(t + half, x2, y2, yaw2, geometry)
+        if not constant:
+            slip = slip_at(t + half, x2, y2, yaw2, geometry)
         k2 = _body_rates(r, b, wl_mid, wr_mid, slip, yaw2)
         x3, y3, yaw3 = x + half * k2[0], y + half * k2[1], yaw + half * k2[2]
         if self._spatial_slip:
             slip = slip_at(t + half, x3, y3, yaw3, geometry)
         k3 = _body_rates(r, b, wl_mid, wr_mid, slip, yaw3)
         x4, y4, yaw4 = x + h * k3[0], y + h * k3[1], yaw + h * k3[2]
-        slip = slip_at(t_end, x4, y4, yaw4, geometry, True)
+        if not constant:
+            slip = slip_at(t_end, x4, y4, yaw4, geometry, True)
         k4 = _body_rates(r, b, wl1, wr1, slip, yaw4)
         w = h / 6.0
         self._x = x + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])

@@ -171,6 +171,14 @@ class SlipField:
     schedule: SlipSchedule = SlipSchedule()
     patches: tuple[OilPatch, ...] = ()
 
+    def constant_after(self, t: float) -> bool:
+        """True when the slip does not change from ``t`` until the next event time: no oil patch
+        (position-dependent) and no running perturbation."""
+        if self.patches:
+            return False
+        perturbation = self.schedule.perturbation
+        return perturbation is None or not (perturbation.start <= t < perturbation.end)
+
     def side_slip(self, t: float, x: float, y: float, yaw: float, geometry: SkidSteerGeometry,
                   before: bool = False) -> Slip:
         """Per-side longitudinal slip and body sigma for the robot at pose (x, y, yaw) at time t

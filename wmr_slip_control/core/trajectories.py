@@ -72,6 +72,7 @@ class ParametricTrajectory:
         start = self._tangent_angle(0.0)
         self._checkpoints: list[float] = [start]
         self._newest = (0, start)
+        self._cursor = (0, start)
 
     def _tangent_angle(self, t: float) -> float:
         dx, dy = self.velocity(t)
@@ -81,12 +82,14 @@ class ParametricTrajectory:
 
     def _heading_at_grid(self, index: int) -> float:
         """Continuous heading at grid point ``index``: the sum of the tangent's turns from 0,
-        walked from the newest point or from the checkpoint below ``index``."""
+        walked from the nearest known point at or below ``index`` (the last one looked up, the
+        newest one, or the checkpoint below)."""
         newest = self._newest
-        at, heading = newest
-        if index < at:
-            at = index - index % HEADING_CHECKPOINT_EVERY
-            heading = self._checkpoints[at // HEADING_CHECKPOINT_EVERY]
+        starts = [self._cursor, newest] if newest[0] <= index else [self._cursor]
+        if index <= newest[0]:
+            below = index - index % HEADING_CHECKPOINT_EVERY
+            starts.append((below, self._checkpoints[below // HEADING_CHECKPOINT_EVERY]))
+        at, heading = max((s for s in starts if s[0] <= index), key=lambda s: s[0])
         while at < index:
             at += 1
             t = at * HEADING_GRID_STEP
@@ -99,8 +102,9 @@ class ParametricTrajectory:
             heading += turn
             if at % HEADING_CHECKPOINT_EVERY == 0 and at // HEADING_CHECKPOINT_EVERY == len(self._checkpoints):
                 self._checkpoints.append(heading)
+        self._cursor = (at, heading)
         if at > newest[0]:
-            self._newest = (at, heading)
+            self._newest = self._cursor
         return heading
 
     def heading(self, t: float) -> float:

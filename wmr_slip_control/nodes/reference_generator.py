@@ -5,9 +5,11 @@ and ``twist.angular.z`` omega_r, stamped with the time it is the reference for.
 ``/reference/path`` (nav_msgs/Path, transient-local): ``path.duration`` seconds of the
 reference, for RViz or Foxglove.
 
-On simulated time (``use_sim_time: true``) it publishes on every ``/clock`` tick that reaches
-the next multiple of ``1 / publish_rate``, stamped with the tick, so that a lockstep tracker
-finds the reference of exactly its odometry's stamp. On the wall clock it publishes on a timer.
+On simulated time (``use_sim_time: true``) it publishes, on every ``/clock`` tick that reaches
+the next publication time, the reference for that tick and for the next one (one period ahead),
+each stamped with the time it is the reference for: a lockstep tracker then finds the
+reference of its odometry's stamp already waiting, which takes this node off the loop's
+critical path. On the wall clock it publishes the current reference on a timer.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class ReferenceGenerator(WmrNode):
         self._frame = values["frame_id"]
         self._origin_ns: int | None = 0 if values["time_origin"] == "clock_zero" else None
         self._next_due_ns = 0
+        self._ahead_ns: int | None = None
         self._configure(values)
         self._publisher = self.create_publisher(Odometry, "/reference", STREAM, qos_overriding_options=OVERRIDABLE)
         self._path_publisher = self.create_publisher(Path, "/reference/path", LATCHED)
@@ -55,9 +58,13 @@ class ReferenceGenerator(WmrNode):
 
     def _on_clock(self, msg: Clock) -> None:
         stamp = convert.to_ns(msg.clock)
-        if stamp >= self._next_due_ns:
-            self._next_due_ns = stamp + self._period_ns
+        if stamp < self._next_due_ns:
+            return
+        if self._ahead_ns != stamp:
             self._publish(stamp)
+        self._ahead_ns = stamp + self._period_ns
+        self._next_due_ns = self._ahead_ns
+        self._publish(self._ahead_ns)
 
     def _on_timer(self) -> None:
         self._publish(self.get_clock().now().nanoseconds)

@@ -36,8 +36,10 @@ from .runtime import WmrNode, main_for
 
 WATCHDOG_PERIOD = 0.05
 """Wall-clock seconds between checks of the graph at start-up and of the lockstep timeout."""
-ACK_TIMEOUT = 2.0
-"""Wall-clock seconds to wait at the end for subscribers to acknowledge the last messages."""
+ACK_TIMEOUT = 1.0
+"""Wall-clock seconds to wait at the end for subscribers to acknowledge the last messages (a
+reliable reader acknowledges on the writer's next heartbeat, so this costs up to a heartbeat
+period even when everything has arrived)."""
 
 
 class SkidSteerSim(WmrNode):
@@ -128,12 +130,13 @@ class SkidSteerSim(WmrNode):
 
     # ----------------------------------------------------------------- stepping
     def _publish(self, m: PlantMeasurement) -> None:
-        if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=convert.to_time(m.stamp_ns)))
-        self._odom_pub.publish(convert.odometry(m, self._odom_frame, self._base_frame))
+        # The observer's inputs first: they start the loop's critical path.
         angles = (m.wheel_angle_left, m.wheel_angle_left, m.wheel_angle_right, m.wheel_angle_right)
         speeds = (m.encoder_left, m.encoder_left, m.encoder_right, m.encoder_right)
         self._joint_pub.publish(convert.joint_state(m.stamp_ns, self._joints, angles, speeds))
+        self._odom_pub.publish(convert.odometry(m, self._odom_frame, self._base_frame))
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=convert.to_time(m.stamp_ns)))
         self._truth_pub.publish(convert.slip_vector(m.stamp_ns, self._base_frame, m.true_slip))
         self._waiting_since = time.monotonic()
 

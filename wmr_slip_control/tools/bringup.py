@@ -58,7 +58,10 @@ def run(scenario: Path, output: Path, domain_id: int, timeout: float, extra: Seq
         while not interrupted:
             if by_name[PLANT].returncode is not None:
                 break
-            early = [c.name for c in children if c.name != PLANT and c.returncode is not None]
+            # The recorder may finish cleanly before the plant (it stops on /sim/done); any other
+            # exit before the end of the run is a failure.
+            early = [c.name for c in children if c.name != PLANT and c.returncode is not None
+                     and not (c.name == RECORDER and c.returncode == 0)]
             if early:
                 failed += early
                 break
