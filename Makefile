@@ -10,7 +10,7 @@ OUT ?= out
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test paper bench constraints clean
+.PHONY: setup demo test paper params-doc bags bench constraints clean
 
 setup: $(STAMP)
 
@@ -21,17 +21,37 @@ $(STAMP): requirements.txt requirements-dev.txt constraints.txt setup.py
 	$(BIN)/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# The paper's circle through the five ROS nodes (separate processes, lockstep), then the bag's evaluation.
 demo: setup
-	$(BIN)/wmr_paper --json $(OUT)/paper.json --figures $(OUT)/figures
+	rm -rf $(OUT)/demo && mkdir -p $(OUT)/demo
+	$(BIN)/wmr_bringup paper_circle --output $(OUT)/demo/paper_circle
+	$(BIN)/wmr_evaluate $(OUT)/demo/paper_circle --json $(OUT)/demo/evaluation.json --figures $(OUT)/demo/figures
 
 test: setup
 	$(BIN)/python -m pytest -q
 
+# The offline reproduction of the paper's tables and figures, as committed in docs/.
 paper: setup
-	$(BIN)/wmr_paper --json docs/results/paper.json --figures docs/figures | tee docs/results/paper.md
+	mkdir -p docs/results
+	$(BIN)/wmr_paper --json docs/results/paper.json --figures docs/figures > docs/results/paper.md
+
+params-doc: setup
+	$(BIN)/python -m wmr_slip_control.params.doc > docs/parameters.md
+
+# The reference recordings in bags/ (see bags/README.md).
+bags: setup
+	for scenario in paper_circle paper_figure8 paper_sine oil_patch; do \
+	  extra="--params-file bags/record.yaml"; \
+	  case $$scenario in paper_*) extra="$$extra --params-file bags/record_paper.yaml";; esac; \
+	  rm -rf bags/$$scenario && \
+	  $(BIN)/wmr_bringup $$scenario --output bags/$$scenario $$extra --quiet || exit 1; \
+	done
+	du -sb bags
 
 bench: setup
 	$(BIN)/python benchmarks/bench_core.py
+	$(BIN)/python benchmarks/bench_ros.py
+	$(BIN)/python benchmarks/bench_evaluate.py
 
 constraints:
 	rm -rf /tmp/wmr_constraints_venv && $(PYTHON) -m venv /tmp/wmr_constraints_venv

@@ -35,5 +35,7 @@ skid_steer_sim:
         longitudinal: [0.5]
         lateral: [0.1]
         edge_width: 0.05
-    noise: {position_std: 0.001, yaw_std: 0.002, speed_std: 0.01, yaw_rate_std: 0.01, encoder_std: 0.1, seed: 3}
+    # Motion-capture-grade pose noise (0.2 mm, 1 mrad): the observer differentiates the pose, so with
+    # 1 mm and 2 mrad its sigma estimate is four times noisier (docs/tuning.md).
+    noise: {position_std: 0.0002, yaw_std: 0.001, speed_std: 0.005, yaw_rate_std: 0.005, encoder_std: 0.05, seed: 3}
     duration: 10.0

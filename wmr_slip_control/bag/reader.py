@@ -22,6 +22,8 @@ from typing import Any, Iterable, Iterator
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, SeekingReader
+from rosbags.interfaces import MessageDefinitionFormat
+from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -136,19 +138,18 @@ def _collect(records: Iterable[tuple[Any, Any, Any]], contents: BagContents) -> 
             RawMessage(channel.topic, str(msgtype), message.log_time, message.data))
 
 
-def _read_sqlite(file: Path, topics: set[str] | None, contents: BagContents) -> None:
-    from rosbags.rosbag2 import Reader, ReaderError
-
-    try:
-        with Reader(file.parent) as reader:
-            connections = [c for c in reader.connections if topics is None or c.topic in topics]
-            for connection, timestamp, data in reader.messages(connections=connections):
-                info = contents.topics.setdefault(connection.topic, TopicInfo(connection.msgtype))
-                info.count += 1
-                contents.messages.setdefault(connection.topic, []).append(
-                    RawMessage(connection.topic, connection.msgtype, timestamp, bytes(data)))
-    except ReaderError as exc:
-        raise BagReadError(f"{file}: {exc}") from None
+def _read_rosbag2(directory: Path, topics: set[str] | None, contents: BagContents) -> None:
+    """The fast path for a complete bag: rosbags' own reader (MCAP or sqlite3 storage)."""
+    with Reader(directory) as reader:
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        for connection in connections:
+            contents.topics.setdefault(connection.topic, TopicInfo(connection.msgtype))
+            if connection.msgdef.format == MessageDefinitionFormat.MSG and connection.msgdef.data:
+                contents.schemas.setdefault(connection.msgtype, connection.msgdef.data)
+        for connection, timestamp, data in reader.messages(connections=connections):
+            contents.topics[connection.topic].count += 1
+            contents.messages.setdefault(connection.topic, []).append(
+                RawMessage(connection.topic, connection.msgtype, timestamp, bytes(data)))
 
 
 def read_bag(path: Path, topics: Iterable[str] | None = None) -> BagContents:
@@ -160,13 +161,20 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> BagContents:
     wanted = set(topics) if topics is not None else None
     contents = BagContents(path)
     files, storage = _mcap_files(path, contents.warnings)
+    if path.is_dir() and not contents.warnings:
+        try:
+            _read_rosbag2(path, wanted, contents)
+            return contents
+        except Exception as exc:  # noqa: BLE001 - any failure of the fast path falls back to a scan
+            if storage != "mcap":
+                raise BagReadError(f"{path}: {exc}") from None
+            contents = BagContents(path, warnings=[f"{path}: {str(exc).rstrip('.')}; scanning the MCAP data"])
+    if storage == "sqlite3":
+        raise BagReadError(f"{path}: a sqlite3 bag needs its metadata.yaml (use a rosbag2 directory)")
+    if storage != "mcap":
+        raise BagReadError(f"{path}: unsupported storage {storage!r} (expected mcap or sqlite3)")
     for file in files:
-        if storage == "sqlite3":
-            _read_sqlite(file, wanted, contents)
-        elif storage == "mcap":
-            _scan_mcap(file, wanted, contents)
-        else:
-            raise BagReadError(f"{path}: unsupported storage {storage!r} (expected mcap or sqlite3)")
+        _scan_mcap(file, wanted, contents)
     return contents
 
 

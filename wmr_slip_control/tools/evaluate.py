@@ -181,7 +181,7 @@ def build_run(path: Path, contents_messages: dict[str, list[RawMessage]], deseri
         if t.size < 3:
             raise EvaluationError(f"{path}: /odom and /reference overlap in fewer than 3 samples")
         ref_cols = {k: _on(t, ref, k) for k in ("x", "y", "yaw", "v", "omega")}
-        sigma = (np.tan(_on(t, signals.estimate, "sigma")) if use_estimate_sigma and signals.estimate
+        sigma = (_on(t, signals.estimate, "sigma") if use_estimate_sigma and signals.estimate
                  else np.zeros_like(t))
         errors = np.empty((t.size, 3))
         odom_cols = {k: odom[k][inside] for k in ("x", "y", "yaw", "v", "omega")}

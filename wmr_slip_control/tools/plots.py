@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (backend must be chosen first)
 import numpy as np  # noqa: E402
 
 Columns = Mapping[str, np.ndarray]
+FIGURE_DPI = 72
 
 
 def _has(data: Columns, *names: str) -> bool:
@@ -86,7 +87,7 @@ def plot_run(data: Columns, path: Path, title: str) -> Path:
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=FIGURE_DPI)
     plt.close(fig)
     return path
 
@@ -120,6 +121,6 @@ def plot_comparison(runs: Mapping[str, Columns], path: Path, title: str) -> Path
         ax.legend(loc="best", fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=FIGURE_DPI)
     plt.close(fig)
     return path
