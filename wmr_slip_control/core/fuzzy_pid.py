@@ -2,8 +2,9 @@
 
 The paper gives no rules, so this is a conventional design, documented in docs/fuzzy_pid.md.
 
-Structure (Kanayama error, no slip compensation: the paper's point is that fuzzy rules alone
-cannot identify slip):
+Structure (Kanayama error; the wheel mapping follows the tracker's ``slip_compensation`` like the
+sliding-mode tracker does, and the paper's baseline runs it off, ``baseline_fuzzy_pid.yaml``: the
+paper's point is that fuzzy rules alone cannot identify slip):
 
 * longitudinal channel on ``e_x = x_e``:  ``v = v_r cos(theta_e) + PID_x(e_x)``
 * heading channel on ``e_h = theta_e + c_y y_e``:  ``omega = omega_r + PID_h(e_h)``
