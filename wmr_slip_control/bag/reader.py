@@ -51,7 +51,7 @@ class RawMessage:
 
 @dataclass
 class BagContents:
-    """Every message of the requested topics, grouped by topic in file order."""
+    """Every message of the requested topics, grouped by topic in log-time order."""
 
     path: Path
     topics: dict[str, TopicInfo] = field(default_factory=dict)
@@ -79,7 +79,7 @@ def _mcap_files(path: Path, warnings: list[str]) -> tuple[list[Path], str]:
                 warnings.append(f"{path}: {missing.name} is listed in metadata.yaml but missing")
             if present:
                 return present, storage
-        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+        except (yaml.YAMLError, UnicodeDecodeError, OSError, KeyError, TypeError, AttributeError):
             warnings.append(f"{path}: metadata.yaml is unreadable; reading the storage files directly")
     else:
         warnings.append(f"{path}: no metadata.yaml (the recorder did not finish); reading the .mcap files")
@@ -175,6 +175,9 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> BagContents:
         raise BagReadError(f"{path}: unsupported storage {storage!r} (expected mcap or sqlite3)")
     for file in files:
         _scan_mcap(file, wanted, contents)
+    # Files and chunks need not be in time order; rosbags' reader returns log-time order.
+    for messages in contents.messages.values():
+        messages.sort(key=lambda m: m.log_time_ns)
     return contents
 
 

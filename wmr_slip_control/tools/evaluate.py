@@ -61,9 +61,13 @@ class EvaluationError(RuntimeError):
 
 @dataclass
 class Signals:
-    """The arrays extracted from one bag, each with its own stamps (s from the run's start)."""
+    """The arrays extracted from one bag, each with its own stamps (s from the run's start).
+
+    ``dropped`` counts, per topic, the messages left out for a repeated stamp or a non-finite
+    value."""
 
     start_ns: int
+    dropped: dict[str, int] = field(default_factory=dict)
     odom: dict[str, np.ndarray] = field(default_factory=dict)
     reference: dict[str, np.ndarray] = field(default_factory=dict)
     estimate: dict[str, np.ndarray] = field(default_factory=dict)
@@ -76,6 +80,7 @@ class Signals:
 class BagRun:
     name: str
     path: Path
+    start_ns: int
     columns: dict[str, np.ndarray]
     series: RunSeries | None
     windows: tuple[Window, ...]
@@ -85,20 +90,28 @@ class BagRun:
 
 
 def _sorted_unique(stamps: list[int], *rows: list[float]) -> tuple[np.ndarray, ...]:
+    """Samples sorted by stamp, without repeated stamps or non-finite values."""
     order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
     t = np.asarray(stamps, dtype=np.int64)[order]
+    values = [np.asarray(r, dtype=np.float64)[order] for r in rows]
     keep = np.concatenate(([True], np.diff(t) > 0)) if t.size else np.zeros(0, bool)
-    return (t[keep], *(np.asarray(r, dtype=np.float64)[order][keep] for r in rows))
+    for v in values:
+        keep &= np.isfinite(v)
+    return (t[keep], *(v[keep] for v in values))
 
 
 def extract(messages: dict[str, list[RawMessage]], deserialize: Deserializer,
             left_joints: Sequence[str], right_joints: Sequence[str]) -> Signals:
     """Arrays per topic, sorted by header stamp (duplicated stamps dropped)."""
     decoded = {topic: list(deserialize.all(raw)) for topic, raw in messages.items() if topic in EVALUATED_TOPICS}
-    stamps = [stamp_ns(m) for topic in ("/odom", "/reference") for m in decoded.get(topic, [])]
+    # Time zero is the first odometry or reference stamp, or, in a bag with neither, the first stamp.
+    origin_topics = ("/odom", "/reference") if decoded.get("/odom") or decoded.get("/reference") else tuple(decoded)
+    stamps = [stamp_ns(m) for topic in origin_topics for m in decoded.get(topic, []) if hasattr(m, "header")]
     signals = Signals(min(stamps) if stamps else 0)
 
-    def seconds(t: np.ndarray) -> np.ndarray:
+    def seconds(t: np.ndarray, topic: str, count: int) -> np.ndarray:
+        if t.size < count:
+            signals.dropped[topic] = count - t.size
         return (t - signals.start_ns) * 1e-9
 
     if decoded.get("/odom"):
@@ -107,31 +120,31 @@ def extract(messages: dict[str, list[RawMessage]], deserialize: Deserializer,
                                             [p.y for p in poses], [p.yaw for p in poses],
                                             [m.twist.twist.linear.x for m in decoded["/odom"]],
                                             [m.twist.twist.angular.z for m in decoded["/odom"]])
-        signals.odom = {"t": seconds(t), "x": x, "y": y, "yaw": yaw, "v": v, "omega": w}
+        signals.odom = {"t": seconds(t, "/odom", len(poses)), "x": x, "y": y, "yaw": yaw, "v": v, "omega": w}
     if decoded.get("/reference"):
         refs = [reference_of(m) for m in decoded["/reference"]]
         t, x, y, yaw, v, w = _sorted_unique([stamp_ns(m) for m in decoded["/reference"]], [r.x for r in refs],
                                             [r.y for r in refs], [r.yaw for r in refs], [r.v for r in refs],
                                             [r.omega for r in refs])
-        signals.reference = {"t": seconds(t), "x": x, "y": y, "yaw": np.unwrap(yaw), "v": v, "omega": w}
+        signals.reference = {"t": seconds(t, "/reference", len(refs)), "x": x, "y": y, "yaw": np.unwrap(yaw), "v": v, "omega": w}
     for topic, target in (("/slip_estimate", signals.estimate), ("/sim/slip_truth", signals.truth)):
         if decoded.get(topic):
             slips = [slip_of(m) for m in decoded[topic]]
             t, left, right, sigma = _sorted_unique([stamp_ns(m) for m in decoded[topic]], [s.left for s in slips],
                                                    [s.right for s in slips], [s.sigma for s in slips])
-            target.update({"t": seconds(t), "left": left, "right": right, "sigma": sigma})
+            target.update({"t": seconds(t, topic, len(slips)), "left": left, "right": right, "sigma": sigma})
     if decoded.get("/wheel_cmd"):
         pairs = [(stamp_ns(m), side_speeds(m, left_joints, right_joints)) for m in decoded["/wheel_cmd"]]
         pairs = [(s, w) for s, w in pairs if w is not None]
         if pairs:
             t, left, right = _sorted_unique([s for s, _ in pairs], [w.left for _, w in pairs],
                                             [w.right for _, w in pairs])
-            signals.command = {"t": seconds(t), "left": left, "right": right}
+            signals.command = {"t": seconds(t, "/wheel_cmd", len(decoded["/wheel_cmd"])), "left": left, "right": right}
     if decoded.get("/tracker/error"):
         msgs = decoded["/tracker/error"]
         t, x, y, yaw = _sorted_unique([stamp_ns(m) for m in msgs], [m.vector.x for m in msgs],
                                       [m.vector.y for m in msgs], [m.vector.z for m in msgs])
-        signals.tracker_error = {"t": seconds(t), "x": x, "y": y, "yaw": yaw}
+        signals.tracker_error = {"t": seconds(t, "/tracker/error", len(msgs)), "x": x, "y": y, "yaw": yaw}
     return signals
 
 
@@ -171,6 +184,8 @@ def build_run(path: Path, contents_messages: dict[str, list[RawMessage]], deseri
     }
     for topic in missing:
         notes.append(f"missing {topic}: {consequences[topic]}")
+    for topic, count in signals.dropped.items():
+        notes.append(f"dropped {count} {topic} message(s) with a repeated stamp or a non-finite value")
     columns: dict[str, np.ndarray] = {}
     series = None
     cross = None
@@ -219,7 +234,8 @@ def build_run(path: Path, contents_messages: dict[str, list[RawMessage]], deseri
         columns["cmd_left"] = _on(t, signals.command, "left")
         columns["cmd_right"] = _on(t, signals.command, "right")
     chosen = tuple(windows) or default_windows(t, signals.truth)
-    return BagRun(path.name if path.name != "" else str(path), path, columns, series, chosen, notes, cross)
+    return BagRun(path.name if path.name != "" else str(path), path, signals.start_ns, columns, series, chosen,
+                  notes, cross)
 
 
 def _cross_check(t: np.ndarray, errors: np.ndarray, recorded: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -272,7 +288,7 @@ def rerun_observer(messages: dict[str, list[RawMessage]], deserialize: Deseriali
     stamps = sorted(set(odom) & set(wheels))
     if not stamps:
         raise EvaluationError("--rerun-observer needs /odom and /joint_states with equal stamps")
-    start = min(odom)
+    start = run.start_ns
     t, left, right, sigma = [], [], [], []
     for stamp in stamps:
         try:
@@ -485,6 +501,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run = build_run(path, contents.messages, deserialize, list(contents.warnings), args.window,
                             args.sigma == "estimate", limits, joints)
             run.evaluation = evaluate_run(run.series, run.windows)
+            if any(other.name == run.name for other in runs):
+                run.name = str(path)
             runs.append(run)
             output += markdown(run)
             if args.rerun_observer:
