@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from wmr_slip_control.params.scenario import load_scenario
 from wmr_slip_control.core.simulator import simulate
+from wmr_slip_control.params.scenario import load_scenario
 from wmr_slip_control.tools.launch import find_executable
 
 CONTRACT = {

@@ -6,8 +6,8 @@ import subprocess
 
 import pytest
 from rclpy.parameter import Parameter
-
 from ros_harness import CONFIG, Harness, new_context, params_args
+
 from wmr_slip_control.core.gains import PAPER_GAINS
 from wmr_slip_control.nodes.bag_recorder import BagRecorder
 from wmr_slip_control.nodes.reference_generator import ReferenceGenerator

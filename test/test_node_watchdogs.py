@@ -8,9 +8,9 @@ import time
 import pytest
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
+from ros_harness import CONFIG, Harness, new_context, params_args
 from sensor_msgs.msg import JointState
 
-from ros_harness import CONFIG, Harness, new_context, params_args
 from wmr_slip_control.core.geometry import Pose2D
 from wmr_slip_control.core.kinematics import Slip
 from wmr_slip_control.core.trajectories import ReferenceSample

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
+from ros_harness import CONFIG, Harness, new_context, params_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 
-from ros_harness import CONFIG, Harness, new_context, params_args
 from wmr_slip_control.core.kinematics import WheelSpeeds
 from wmr_slip_control.core.observer import SlidingModeSlipObserver
 from wmr_slip_control.core.plant import SkidSteerPlant
-from wmr_slip_control.core.simulator import observer_input, simulate
+from wmr_slip_control.core.simulator import measured_input, simulate
 from wmr_slip_control.core.trajectories import ReferenceSample
 from wmr_slip_control.nodes import convert
 from wmr_slip_control.nodes.reference_generator import ReferenceGenerator
@@ -67,7 +67,7 @@ def test_observer_node_publishes_the_core_estimate_with_the_measurement_stamp(ha
             m.stamp_ns, JOINTS, [m.wheel_angle_left] * 2 + [m.wheel_angle_right] * 2,
             [m.encoder_left] * 2 + [m.encoder_right] * 2))
         assert harness.spin_until(lambda: len(estimates) == k + 1), f"no estimate for step {k}"
-        expected.append(core.update(observer_input(m)))
+        expected.append(core.update(measured_input(m)))
     assert node.get_name() == "slip_observer"
     for msg, want, m in zip(estimates, expected, measurements):
         assert convert.to_ns(msg.header.stamp) == m.stamp_ns

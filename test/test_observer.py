@@ -31,7 +31,7 @@ from wmr_slip_control.core.observer import (
     SlidingModeSlipObserver,
 )
 from wmr_slip_control.core.plant import PlantConfig, SkidSteerPlant
-from wmr_slip_control.core.simulator import observer_input
+from wmr_slip_control.core.simulator import measured_input
 from wmr_slip_control.core.slip import SlipField, SlipSchedule, SlipStep
 
 R = 0.05
@@ -125,7 +125,7 @@ def test_plant_measurements_give_the_same_convergence_as_the_closed_form(period_
     measurement = plant.step(command, period_ns)  # start from a moving robot
     estimates = []
     for _ in range(500_000_000 // period_ns):
-        estimates.append(observer.update(observer_input(measurement)))
+        estimates.append(observer.update(measured_input(measurement)))
         measurement = plant.step(command, period_ns)
     _t, left, right, _sigma = columns(estimates)
     q = TAU / (TAU + period_ns * 1e-9)
@@ -274,7 +274,7 @@ def _plant_run(commands, slip=(0.3, 0.1, 0.2), period_ns=MS_100HZ):
     estimates = []
     for steps, command in commands:
         for _ in range(steps):
-            estimates.append(observer.update(observer_input(measurement)))
+            estimates.append(observer.update(measured_input(measurement)))
             measurement = plant.step(command, period_ns)
     return estimates, observer, measurement
 
@@ -484,13 +484,13 @@ def test_observer_input_carries_only_measurements():
 
 
 def test_the_plants_true_slip_does_not_reach_the_observer():
-    # observer_input (what the ROS node builds from /odom and /joint_states) drops true_slip:
+    # measured_input (what the ROS node builds from /odom and /joint_states) drops true_slip:
     # a measurement with a different "truth" gives the same observer input and estimate.
     plant = SkidSteerPlant(PlantConfig(), SlipField(SlipSchedule((SlipStep(0.0, 0.3, 0.1),))))
     measurement = plant.step(WheelSpeeds(*WHEELS), MS_100HZ)
     lying = measurement._replace(true_slip=measurement.true_slip._replace(left=0.9, right=-0.4, sigma=0.5))
-    assert observer_input(lying) == observer_input(measurement)
-    assert observer_input(measurement) == (measurement.stamp_ns, *measurement.pose, measurement.forward_speed,
+    assert measured_input(lying) == measured_input(measurement)
+    assert measured_input(measurement) == (measurement.stamp_ns, *measurement.pose, measurement.forward_speed,
                                            measurement.encoder_left, measurement.encoder_right)
 
 

@@ -11,10 +11,10 @@ import pytest
 from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message
+from ros_harness import CONFIG, Harness, new_context, params_args
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import Empty
 
-from ros_harness import CONFIG, Harness, new_context, params_args
 from wmr_slip_control.nodes import convert
 from wmr_slip_control.nodes.bag_recorder import BagRecorder
 from wmr_slip_control.nodes.qos import LATCHED

@@ -25,12 +25,12 @@ from wmr_slip_control.core.kinematics import (
 from wmr_slip_control.core.limits import WheelCommandLimits
 from wmr_slip_control.core.reaching import VariableExponentLaw
 from wmr_slip_control.core.tracker import (
-    sideslip_reference,
     ControlDivergenceError,
     SlidingModeGains,
     SlidingModeTracker,
     TrackingError,
     WheelMapping,
+    sideslip_reference,
     sliding_mode_twist,
     sliding_surfaces,
     tracking_error,

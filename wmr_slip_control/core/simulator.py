@@ -135,7 +135,7 @@ class SimulationResult:
         )
 
 
-def observer_input(measurement: PlantMeasurement) -> ObserverInput:
+def measured_input(measurement: PlantMeasurement) -> ObserverInput:
     """The observer's view of a plant measurement (what the ROS node builds from /odom and
     /joint_states)."""
     pose = measurement.pose
@@ -156,7 +156,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
     for _ in range(scenario.steps):
         t = measurement.stamp_ns / NS_PER_S
         reference = trajectory.sample(t)
-        estimate = observer.update(observer_input(measurement))
+        estimate = observer.update(measured_input(measurement))
         try:
             out = tracker.update(measurement.pose, reference, estimate.slip, dt)
         except ControlDivergenceError as exc:

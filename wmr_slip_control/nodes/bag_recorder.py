@@ -10,11 +10,10 @@ node reports per topic how many messages it received and wrote.
 
 from __future__ import annotations
 
-from typing import Any
-
 import importlib
 import time
 from pathlib import Path
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy

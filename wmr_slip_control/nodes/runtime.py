@@ -18,7 +18,6 @@ from rclpy.task import Future
 
 from ..params.spec import ParameterError
 
-
 SPIN_SLICE = 0.5
 """Seconds per spin call; the loop re-checks for completion between calls."""
 

@@ -13,15 +13,14 @@ command. Either way it ends after ``duration``.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
-import time
-
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Odometry
 from std_msgs.msg import Empty
 
 from ..core.geometry import all_finite

@@ -19,9 +19,8 @@ Watchdogs (node clock, so simulated time in simulation; 0 disables each):
 
 from __future__ import annotations
 
-from typing import Any
-
 from collections import OrderedDict
+from typing import Any
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry

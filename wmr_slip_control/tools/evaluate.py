@@ -35,14 +35,13 @@ import numpy as np
 from ..bag.reader import BagReadError, Deserializer, RawMessage, read_bag
 from ..core.evaluation import SLIP_VARIABLES, TRACKING_VARIABLES, RunSeries, evaluate_run, slip_episodes
 from ..core.geometry import Pose2D
+from ..core.kinematics import Slip
 from ..core.limits import WheelCommandLimits
 from ..core.metrics import Window, chattering_index, rms
 from ..core.observer import ObserverStepError, SlidingModeSlipObserver
 from ..core.tracker import ControlDivergenceError, sideslip_reference, tracking_error
 from ..core.trajectories import ReferenceSample
-from ..core.kinematics import Slip
-from ..messages import pose_of, reference_of, side_speeds, slip_of, stamp_ns
-from ..messages import observer_input as message_observer_input
+from ..messages import observer_input, pose_of, reference_of, side_speeds, slip_of, stamp_ns
 from ..params.files import node_overrides
 from ..params.scenario import config_dir
 from ..params.schemas import LEFT_JOINTS, RIGHT_JOINTS, SLIP_OBSERVER, TRACKER, controller_spec, observer_config
@@ -292,7 +291,7 @@ def rerun_observer(messages: dict[str, list[RawMessage]], deserialize: Deseriali
     t, left, right, sigma = [], [], [], []
     for stamp in stamps:
         try:
-            estimate = observer.update(message_observer_input(odom[stamp], wheels[stamp]))
+            estimate = observer.update(observer_input(odom[stamp], wheels[stamp]))
         except ObserverStepError:
             continue
         t.append((stamp - start) * 1e-9)

@@ -128,7 +128,7 @@ def trajectory_table(scenario: str, info: dict[str, Any]) -> list[str]:
     for title, key, paper in (("adjust time [s]", "adjust_time", adjust), ("oscillations", "oscillations", oscillations),
                               ("overshoot", "overshoot", overshoot)):
         rows.append(f"| {title} | paper | " + " | ".join(_fmt(v) for v in paper) + " |")
-        rows.append(f"| | ours | " + " | ".join(_fmt(tracking[n][key]) for n in names) + " |")
+        rows.append("| | ours | " + " | ".join(_fmt(tracking[n][key]) for n in names) + " |")
     rows.append("| RMSE | ours | " + " | ".join(_fmt(tracking[n]["rmse"], 3) for n in names) + " |")
     return head + rows + [""]
 
