@@ -37,4 +37,7 @@ def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
 
 def all_finite(*values: float) -> bool:
     """True when no value is NaN or infinite."""
-    return all(math.isfinite(v) for v in values)
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True

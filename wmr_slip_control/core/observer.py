@@ -243,12 +243,15 @@ class SlidingModeSlipObserver:
         u_x = x_channel.update(m.x, speed * c, gain_position, l2, dt)
         u_y = y_channel.update(m.y, speed * s, gain_position, l2, dt)
 
-        f = self._filtered
         a = dt / (cfg.filter_time_constant + dt)
-        for index, value in enumerate((u_right, m.wheel_right, u_left, m.wheel_left,
-                                       u_x * s - u_y * c, speed)):
-            f[index] += a * (value - f[index])
-        u_r, w_r, u_l, w_l, lateral, speed_f = f
+        u_r, w_r, u_l, w_l, lateral, speed_f = self._filtered
+        u_r += a * (u_right - u_r)
+        w_r += a * (m.wheel_right - w_r)
+        u_l += a * (u_left - u_l)
+        w_l += a * (m.wheel_left - w_l)
+        lateral += a * (u_x * s - u_y * c - lateral)
+        speed_f += a * (speed - speed_f)
+        self._filtered = [u_r, w_r, u_l, w_l, lateral, speed_f]
 
         held = self._estimate
         right_ok = abs(w_r) >= cfg.min_wheel_speed

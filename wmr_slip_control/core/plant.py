@@ -21,6 +21,7 @@ evaluation only; nothing in the control path reads it.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -267,8 +268,12 @@ class SkidSteerPlant:
         if not self._events:
             return boundaries
         first, last = boundaries[0], boundaries[-1]
-        inside = [e for e in self._events if first < e < last and e not in boundaries]
-        return sorted(boundaries + inside) if inside else boundaries
+        events = self._events
+        k = bisect.bisect_right(events, first)
+        if k == len(events) or events[k] >= last:
+            return boundaries
+        inside = [e for e in events[k:bisect.bisect_left(events, last)] if e not in boundaries]
+        return sorted(boundaries + inside)
 
     def _substep(self, t: float, t_end: float, cmd_left: float, cmd_right: float) -> tuple[float, float]:
         """Advance from ``t`` to ``t_end`` (s); returns the integrals of the forward and lateral

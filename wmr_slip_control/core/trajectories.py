@@ -82,14 +82,15 @@ class ParametricTrajectory:
 
     def _heading_at_grid(self, index: int) -> float:
         """Continuous heading at grid point ``index``: the sum of the tangent's turns from 0,
-        walked from the nearest known point at or below ``index`` (the last one looked up, the
-        newest one, or the checkpoint below)."""
+        walked from the nearest known point at or below ``index`` (the newest point, the last
+        one looked up, or the checkpoint below)."""
+        at, heading = self._cursor
         newest = self._newest
-        starts = [self._cursor, newest] if newest[0] <= index else [self._cursor]
-        if index <= newest[0]:
-            below = index - index % HEADING_CHECKPOINT_EVERY
-            starts.append((below, self._checkpoints[below // HEADING_CHECKPOINT_EVERY]))
-        at, heading = max((s for s in starts if s[0] <= index), key=lambda s: s[0])
+        if index >= newest[0]:
+            at, heading = newest
+        elif index < at:
+            at = index - index % HEADING_CHECKPOINT_EVERY
+            heading = self._checkpoints[at // HEADING_CHECKPOINT_EVERY]
         while at < index:
             at += 1
             t = at * HEADING_GRID_STEP
@@ -109,8 +110,11 @@ class ParametricTrajectory:
 
     def heading(self, t: float) -> float:
         """Continuous reference heading in radians."""
+        return self._continuous(t, self._tangent_angle(t))
+
+    def _continuous(self, t: float, tangent: float) -> float:
         anchor = self._heading_at_grid(int(t // HEADING_GRID_STEP))
-        return anchor + wrap_angle(self._tangent_angle(t) - anchor)
+        return anchor + wrap_angle(tangent - anchor)
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at time ``t`` (seconds since the trajectory start, t >= 0)."""
@@ -120,9 +124,10 @@ class ParametricTrajectory:
         dx, dy = self.velocity(t)
         ddx, ddy = self.acceleration(t)
         speed_sq = dx * dx + dy * dy
-        return ReferenceSample(
-            x, y, self.heading(t), math.sqrt(speed_sq), (dx * ddy - dy * ddx) / speed_sq
-        )
+        if speed_sq < MIN_REFERENCE_SPEED * MIN_REFERENCE_SPEED:
+            raise TrajectoryError(f"{self.name}: reference speed is zero at t={t:.6g} s, heading undefined")
+        return ReferenceSample(x, y, self._continuous(t, math.atan2(dy, dx)), math.sqrt(speed_sq),
+                               (dx * ddy - dy * ddx) / speed_sq)
 
 
 def _positive(name: str, value: float) -> None:
