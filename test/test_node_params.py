@@ -135,3 +135,10 @@ def test_each_executable_exits_2_with_one_line_on_a_bad_params_file(executable, 
     errors = [line for line in completed.stderr.splitlines() if "ERROR" in line]
     assert len(errors) == 1 and f"{executable}: invalid" in errors[0]
     assert "Traceback" not in completed.stderr
+
+
+def test_malformed_ros_arguments_exit_2_without_a_traceback():
+    completed = subprocess.run([str(find_executable("slip_observer")), "--ros-args", "-p"],
+                               env=ros_environment(session_domain_id()), capture_output=True, text=True, timeout=60)
+    assert completed.returncode == 2
+    assert "invalid ROS arguments" in completed.stderr and "Traceback" not in completed.stderr

@@ -43,10 +43,14 @@ class TopicInfo:
 
 @dataclass
 class RawMessage:
+    """One recorded message; ``sequence`` is its position in the bag's storage order (over all
+    topics), which breaks ties between equal log times in the order the recorder wrote them."""
+
     topic: str
     msgtype: str
     log_time_ns: int
     data: bytes
+    sequence: int = 0
 
 
 @dataclass
@@ -58,9 +62,15 @@ class BagContents:
     messages: dict[str, list[RawMessage]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     schemas: dict[str, str] = field(default_factory=dict)
+    count: int = 0
+
+    def in_order(self) -> list[RawMessage]:
+        """Every message in log-time order, equal log times in storage order."""
+        return sorted((m for found in self.messages.values() for m in found),
+                      key=lambda m: (m.log_time_ns, m.sequence))
 
 
-def _mcap_files(path: Path, warnings: list[str]) -> tuple[list[Path], str]:
+def bag_files(path: Path, warnings: list[str]) -> tuple[list[Path], str]:
     """The storage files of a bag and its storage identifier."""
     if not path.exists():
         raise BagReadError(f"{path}: no such file or directory")
@@ -123,8 +133,11 @@ def _merge(part: BagContents, contents: BagContents) -> None:
     for topic, info in part.topics.items():
         contents.topics.setdefault(topic, TopicInfo(info.msgtype)).count += info.count
     for topic, messages in part.messages.items():
+        for message in messages:
+            message.sequence += contents.count
         contents.messages.setdefault(topic, []).extend(messages)
     contents.schemas.update(part.schemas)
+    contents.count += part.count
 
 
 def _collect(records: Iterable[tuple[Any, Any, Any]], contents: BagContents) -> None:
@@ -135,7 +148,8 @@ def _collect(records: Iterable[tuple[Any, Any, Any]], contents: BagContents) -> 
         info = contents.topics.setdefault(channel.topic, TopicInfo(str(msgtype)))
         info.count += 1
         contents.messages.setdefault(channel.topic, []).append(
-            RawMessage(channel.topic, str(msgtype), message.log_time, message.data))
+            RawMessage(channel.topic, str(msgtype), message.log_time, message.data, contents.count))
+        contents.count += 1
 
 
 def _read_rosbag2(directory: Path, topics: set[str] | None, contents: BagContents) -> None:
@@ -146,10 +160,12 @@ def _read_rosbag2(directory: Path, topics: set[str] | None, contents: BagContent
             contents.topics.setdefault(connection.topic, TopicInfo(connection.msgtype))
             if connection.msgdef.format == MessageDefinitionFormat.MSG and connection.msgdef.data:
                 contents.schemas.setdefault(connection.msgtype, connection.msgdef.data)
+        # rosbags returns log-time order with equal times in file order: the storage order.
         for connection, timestamp, data in reader.messages(connections=connections):
             contents.topics[connection.topic].count += 1
             contents.messages.setdefault(connection.topic, []).append(
-                RawMessage(connection.topic, connection.msgtype, timestamp, bytes(data)))
+                RawMessage(connection.topic, connection.msgtype, timestamp, bytes(data), contents.count))
+            contents.count += 1
 
 
 def read_bag(path: Path, topics: Iterable[str] | None = None) -> BagContents:
@@ -160,7 +176,7 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> BagContents:
     """
     wanted = set(topics) if topics is not None else None
     contents = BagContents(path)
-    files, storage = _mcap_files(path, contents.warnings)
+    files, storage = bag_files(path, contents.warnings)
     if path.is_dir() and not contents.warnings:
         try:
             _read_rosbag2(path, wanted, contents)
@@ -177,7 +193,7 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> BagContents:
         _scan_mcap(file, wanted, contents)
     # Files and chunks need not be in time order; rosbags' reader returns log-time order.
     for messages in contents.messages.values():
-        messages.sort(key=lambda m: m.log_time_ns)
+        messages.sort(key=lambda m: (m.log_time_ns, m.sequence))
     return contents
 
 

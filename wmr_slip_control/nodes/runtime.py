@@ -46,7 +46,12 @@ class WmrNode(Node):
 
 def run(factory: Callable[[], WmrNode], args: Sequence[str] | None = None) -> int:
     """Create the node, spin it until it finishes or is stopped, and return the exit code."""
-    rclpy.init(args=list(args) if args is not None else sys.argv)
+    try:
+        rclpy.init(args=list(args) if args is not None else sys.argv)
+    except RuntimeError as exc:  # rclpy's RCLError: malformed --ros-args
+        reason = str(exc).split(", at ")[0]
+        print(f"[ERROR] invalid ROS arguments: {reason}", file=sys.stderr)
+        return 2
     node: WmrNode | None = None
     code = 0
     try:

@@ -2,9 +2,10 @@
 
 Every message of the bag (a rosbag2 directory or a bare ``.mcap``, read with
 :func:`wmr_slip_control.bag.reader.read_bag`, so that a truncated bag replays what is readable)
-is published on its topic in log-time order, as the raw CDR bytes that were recorded, at wall
-time ``start + (log_time - bag_start - offset) / rate``. Every due time is computed from the
-start of the pass, so that the delays of single messages do not add up.
+is published on its topic in log-time order (equal log times in the order the recorder wrote
+them), as the raw CDR bytes that were recorded, at wall time
+``start + (log_time - bag_start - offset) / rate``. Every due time is computed from the start of
+the pass, so that the delays of single messages do not add up.
 
 QoS per topic: reliable, depth 100; transient-local where the recorded offered QoS (the bag's
 ``metadata.yaml``, else the MCAP channel metadata) was transient-local, so that late joiners
@@ -47,6 +48,8 @@ WAIT_SETTLE = 0.25
 ACK_TIMEOUT = 2.0
 """Wall seconds to wait at the end for the subscribers to acknowledge the last messages."""
 NS = 1_000_000_000
+LATE = 0.002
+"""Seconds after its due time from which a publication counts as late in the final report."""
 
 
 class ReplayError(RuntimeError):
@@ -83,18 +86,22 @@ class _Parser(argparse.ArgumentParser):
         raise ReplayError(message)
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, not {text!r}")
+def _number(text: str, minimum_ok: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and (value > 0 or (minimum_ok and value == 0))):
+        raise argparse.ArgumentTypeError(f"must be a finite number {'>=' if minimum_ok else '>'} 0, not {text!r}")
     return value
+
+
+def _positive(text: str) -> float:
+    return _number(text, minimum_ok=False)
 
 
 def _non_negative(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, not {text!r}")
-    return value
+    return _number(text, minimum_ok=True)
 
 
 def _remap(text: str) -> tuple[str, str]:
@@ -149,8 +156,9 @@ def _check_topic_name(name: str) -> str:
     try:
         full = expand_topic_name(name, PROG, "/")
         validate_full_topic_name(full)
-    except InvalidTopicNameException as exc:
-        raise ReplayError(f"invalid topic name {name!r}: {str(exc).splitlines()[0]}") from None
+    except (InvalidTopicNameException, ValueError) as exc:
+        reason = str(exc).splitlines()[0].split(", at ")[0]
+        raise ReplayError(f"invalid topic name {name!r}: {reason}") from None
     return full
 
 
@@ -238,9 +246,9 @@ def load(args: argparse.Namespace) -> Plan:
         BagReadError: the bag cannot be read.
         ReplayError: the options do not fit the bag, or nothing is left to replay.
     """
-    remaps = dict(args.remap)
-    for target in remaps.values():
-        _check_topic_name(target)
+    remaps = {_check_topic_name(source): _check_topic_name(target) for source, target in args.remap}
+    args.topics = [_check_topic_name(t) for t in args.topics] if args.topics is not None else None
+    args.exclude = [_check_topic_name(t) for t in args.exclude]
     contents = read_bag(args.bag)
     warnings = list(contents.warnings)
     every = [m for messages in contents.messages.values() for m in messages]
@@ -269,7 +277,7 @@ def load(args: argparse.Namespace) -> Plan:
         except (ImportError, AttributeError, ValueError):
             warnings.append(f"{topic}: message type {msgtype} is not installed here; not replayed")
             continue
-        out = _check_topic_name(remaps.get(topic, topic))
+        out = remaps.get(topic, topic)
         latched = qos.get(topic)
         if latched is None:
             latched = topic in PROJECT_LATCHED
@@ -282,9 +290,11 @@ def load(args: argparse.Namespace) -> Plan:
         track.latched = track.latched or latched
         track.sources.append(topic)
         index_of_topic[topic] = list(tracks).index(out)
-    schedule = [(m.log_time_ns - base, index_of_topic[topic], m.data)
-                for topic in index_of_topic for m in contents.messages[topic] if m.log_time_ns >= base]
-    schedule.sort(key=lambda entry: entry[0])  # stable: equal log times keep their topic's file order
+    # Equal log times go out in the order the recorder wrote them: in a lockstep bag the estimate
+    # of step k and the odometry of step k + 1 share a log time, and a tracker with sync: exact
+    # needs the estimate first.
+    schedule = [(m.log_time_ns - base, index_of_topic[m.topic], m.data) for m in contents.in_order()
+                if m.topic in index_of_topic and m.log_time_ns >= base]
     if not schedule:
         hints = "".join(f"; {w}" for w in warnings if w.startswith("--"))
         raise ReplayError(f"{args.bag}: nothing to replay with these options "
@@ -321,8 +331,11 @@ def _make_node(plan: Plan, args: argparse.Namespace) -> Any:
             self._clock_pub = self.create_publisher(Clock, "/clock", profile(False)) if args.clock else None
             self._clock_period = 1.0 / args.clock_rate
             self._clocks = 0
+            self._worst_late = 0.0
+            self._late = 0
             self._passes = 0
             self._started: float | None = None
+            self._ended: float | None = None
             self._wait = args.wait_for_subscribers
             self._wait_timeout = args.wait_timeout
             self._stop = threading.Event()
@@ -420,6 +433,10 @@ def _make_node(plan: Plan, args: argparse.Namespace) -> Any:
                         last_clock = bag_ns
                 publishers[index].publish(data)
                 tracks[index].published += 1
+                self._ended = now = monotonic()
+                if now - start - due > LATE:
+                    self._late += 1
+                    self._worst_late = max(self._worst_late, now - start - due)
             return True
 
         def _wait_for_acks(self) -> None:
@@ -442,9 +459,11 @@ def _make_node(plan: Plan, args: argparse.Namespace) -> Any:
             if self._clock_pub is not None:
                 print(f"/clock: published {self._clocks} (generated)", flush=True)
             total = sum(track.published for track in self._plan.tracks)
-            elapsed = time.monotonic() - self._started if self._started else 0.0
+            elapsed = (self._ended or time.monotonic()) - self._started if self._started else 0.0
             print(f"replayed {total} messages from {self._plan.path} in {elapsed:.2f} s "
-                  f"({self._passes} complete pass{'es' if self._passes != 1 else ''})", flush=True)
+                  f"({self._passes} complete pass{'es' if self._passes != 1 else ''}); "
+                  f"{self._late} published more than {LATE * 1e3:g} ms late"
+                  + (f" (at worst {self._worst_late * 1e3:.1f} ms)" if self._late else ""), flush=True)
 
     return Replay()
 

@@ -1,0 +1,346 @@
+"""wmr_replay: recorded timing, order and content, /clock, topic selection, looping, bad bags.
+
+Each test writes a small bag with BagWriter, runs the ``wmr_replay`` console script as a
+subprocess (loopback DDS, this session's domain) and listens with an in-process probe that
+stamps every message with its wall (monotonic) receive time.
+"""
+
+from __future__ import annotations
+
+import random
+import signal
+import statistics
+import subprocess
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from ros_harness import Harness, new_context
+from wmr_slip_control.bag.reader import read_bag
+from wmr_slip_control.bag.writer import BagWriter
+from wmr_slip_control.nodes import convert
+from wmr_slip_control.nodes.qos import LATCHED, STREAM
+from wmr_slip_control.tools import replay
+from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
+
+BAG_START = 1_700_000_000_123_000_000
+"""Log time of the first message (ns): a wall-clock-like epoch, to check the /clock conversion."""
+MS = 1_000_000
+_INFINITE = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
+MEDIAN_LIMIT = 0.005
+MAX_LIMIT = 0.030
+END_DRIFT_LIMIT = 0.003
+
+
+def _qos(latched: bool) -> list[Qos]:
+    return [Qos(QosHistory.KEEP_LAST, 0, QosReliability.RELIABLE,
+                QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+                _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)]
+
+
+def _write_bag(path: Path, messages: Sequence[tuple[str, int, Any]], latched: Sequence[str] = (),
+               compression: str = "zstd") -> Path:
+    """A bag of (topic, log time ns, message); topics declared in order of first appearance."""
+    with BagWriter(path, compression=compression) as bag:
+        for topic, log_time, msg in sorted(messages, key=lambda m: m[1]):
+            if topic not in bag.counts:
+                bag.add_topic(topic, type(msg).__module__.split(".")[0] + "/msg/" + type(msg).__name__,
+                              _qos(topic in latched))
+            bag.write(topic, log_time, serialize_message(msg))
+    return path
+
+
+def _text(value: str) -> String:
+    return String(data=value)
+
+
+def _odom(k: int) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = convert.to_time(k * 10 * MS)
+    msg.header.frame_id = "odom"
+    msg.pose.pose.position.x = 0.5 * k
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+@pytest.fixture
+def harness():
+    context = new_context()
+    h = Harness(context)
+    try:
+        yield h
+    finally:
+        h.close()
+        context.try_shutdown()
+
+
+def _listen(harness: Harness, topic: str, msg_type: type, qos: QoSProfile = STREAM) -> list[tuple[float, Any]]:
+    """Every message of ``topic`` with its wall receive time (s): the middleware's reception stamp,
+    which does not include the probe's own executor latency."""
+    received: list[tuple[float, Any]] = []
+
+    def on_message(msg: Any, info: Any) -> None:
+        stamp = info["received_timestamp"]
+        received.append((stamp * 1e-9 if stamp else time.time(), msg))
+
+    harness.probe.create_subscription(msg_type, topic, on_message, qos)
+    return received
+
+
+def _start(*args: Any) -> subprocess.Popen:
+    return subprocess.Popen([str(find_executable("wmr_replay")), *map(str, args)],
+                            env=ros_environment(session_domain_id()), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _replay(harness: Harness, *args: Any, timeout: float = 20.0, during=None) -> tuple[int, str, str]:
+    """Run wmr_replay to its end while the probe spins; ``during(process)`` is polled meanwhile."""
+    process = _start(*args)
+    try:
+        def finished() -> bool:
+            if during is not None:
+                during(process)
+            return process.poll() is not None
+        assert harness.spin_until(finished, timeout), "wmr_replay did not end"
+        harness.spin_for(0.3)
+        out, err = process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, out, err
+
+
+def _timing_errors(arrivals: Sequence[float], log_times: Sequence[int], rate: float) -> tuple[list[float], list[float]]:
+    """Per message: inter-arrival error against the recorded gap / rate, and the offset from the
+    schedule of the first message (drift)."""
+    gaps = [(arrivals[i] - arrivals[i - 1]) - (log_times[i] - log_times[i - 1]) * 1e-9 / rate
+            for i in range(1, len(arrivals))]
+    drift = [(arrivals[i] - arrivals[0]) - (log_times[i] - log_times[0]) * 1e-9 / rate for i in range(len(arrivals))]
+    return gaps, drift
+
+
+def _timing_bag(tmp_path: Path) -> tuple[Path, list[tuple[str, int, Any]]]:
+    """/a (String) at irregular 5-60 ms gaps, /b (Odometry) every 100 ms, /latched once at the start:
+    2 s of recorded time."""
+    rng = random.Random(3)
+    messages: list[tuple[str, int, Any]] = [("/latched", BAG_START, _text("latched"))]
+    t = BAG_START + 3 * MS
+    k = 0
+    while t < BAG_START + 2000 * MS:
+        messages.append(("/a", t, _text(f"a{k}")))
+        t += rng.randint(5, 60) * MS
+        k += 1
+    messages += [("/b", BAG_START + 7 * MS + j * 100 * MS, _odom(j)) for j in range(20)]
+    return _write_bag(tmp_path / "timing", messages, latched=["/latched"]), messages
+
+
+def test_equal_log_times_keep_the_order_the_recorder_wrote_them(tmp_path):
+    # As in a lockstep bag: /z (say /slip_estimate of step k) written before /a (/odom of step k + 1)
+    # with the same log time; sorting by topic would swap them.
+    messages = [(topic, BAG_START + k * 10 * MS, _text(f"{topic}{k}")) for k in range(5) for topic in ("/z", "/a")]
+    bag = tmp_path / "ties"
+    with BagWriter(bag) as writer:
+        for topic in ("/z", "/a"):
+            writer.add_topic(topic, "std_msgs/msg/String")
+        for topic, log_time, msg in messages:
+            writer.write(topic, log_time, serialize_message(msg))
+    plan = replay.load(replay.parser().parse_args([str(bag)]))
+    topics = [track.topic for track in plan.tracks]
+    assert [(offset, topics[index]) for offset, index, _data in plan.schedule] == \
+        [(log_time - BAG_START, topic) for topic, log_time, _m in messages]
+
+
+@pytest.mark.parametrize("rate", [1.0, 2.0])
+def test_replay_keeps_order_content_and_recorded_timing(tmp_path, harness, rate):
+    bag, messages = _timing_bag(tmp_path)
+    a = _listen(harness, "/a", String)
+    b = _listen(harness, "/b", Odometry)
+    late: list[Any] = []
+    subscribed: list[bool] = []
+
+    def subscribe_late(_process) -> None:
+        # The latched topic is subscribed only once the replay is well under way (transient-local).
+        if len(a) >= 5 and not subscribed:
+            subscribed.append(True)
+            harness.probe.create_subscription(String, "/latched", late.append, LATCHED)
+
+    code, out, err = _replay(harness, bag, "--rate", rate, "--wait-for-subscribers", "/a:1", "/b:1",
+                             during=subscribe_late)
+    assert code == 0, err
+    sent_a = [m for topic, _t, m in messages if topic == "/a"]
+    sent_b = [m for topic, _t, m in messages if topic == "/b"]
+    assert [m for _t, m in a] == sent_a
+    assert [m for _t, m in b] == sent_b
+    assert [m.data for m in late] == ["latched"]
+    assert f"/a: published {len(sent_a)}" in out and "/b: published 20" in out and "/latched: published 1" in out
+
+    # Timing over both streams merged in log-time order.
+    order = sorted([(t, a[i][0]) for i, t in enumerate(t for topic, t, _m in messages if topic == "/a")] +
+                   [(t, b[i][0]) for i, t in enumerate(t for topic, t, _m in messages if topic == "/b")])
+    arrivals = [arrival for _t, arrival in order]
+    gaps, drift = _timing_errors(arrivals, [t for t, _arrival in order], rate)
+    median_gap = statistics.median(abs(g) for g in gaps)
+    worst_gap = max(abs(g) for g in gaps)
+    worst_drift = max(abs(d) for d in drift)
+    end_drift = statistics.median(drift[-10:])
+    worst_at = gaps.index(max(gaps, key=abs)) + 1
+    print(f"rate {rate}: {len(arrivals)} messages over {arrivals[-1] - arrivals[0]:.3f} s; inter-arrival error "
+          f"median {median_gap * 1e3:.2f} ms, max {worst_gap * 1e3:.2f} ms (message {worst_at} of {len(arrivals)}); "
+          f"drift max {worst_drift * 1e3:.2f} ms, at the end {end_drift * 1e3:.2f} ms; {out.strip().splitlines()[-1]}")
+    assert median_gap < MEDIAN_LIMIT
+    assert worst_gap < MAX_LIMIT
+    assert worst_drift < MAX_LIMIT
+    # Scheduled from the start: no growing lag (sleeping each gap after the previous message would
+    # accumulate its overshoots, some 10 ms over these 77 messages).
+    assert abs(end_drift) < END_DRIFT_LIMIT
+
+
+def test_clock_publishes_the_bag_time_and_replaces_the_recorded_clock(tmp_path, harness):
+    rate = 2.0
+    offsets_ms = [0, 300, 350, 900]
+    messages = [("/a", BAG_START + ms * MS, _text(f"a{ms}")) for ms in offsets_ms]
+    # A recorded /clock that must not be replayed when --clock generates it.
+    messages += [("/clock", BAG_START + ms * MS, Clock(clock=convert.to_time(7 * 1_000_000_000)))
+                 for ms in (0, 500)]
+    bag = _write_bag(tmp_path / "clock", messages)
+    a = _listen(harness, "/a", String)
+    clock = _listen(harness, "/clock", Clock)
+    code, out, err = _replay(harness, bag, "--clock", "--rate", rate, "--wait-for-subscribers", "1")
+    assert code == 0, err
+    assert [m.data for _t, m in a] == [f"a{ms}" for ms in offsets_ms]
+    values = [convert.to_ns(m.clock) for _t, m in clock]
+    assert 7 * 1_000_000_000 not in values, "the recorded /clock was replayed"
+    assert values == sorted(values) and len(set(values)) == len(values)
+    assert values[0] == BAG_START and values[-1] == BAG_START + offsets_ms[-1] * MS
+    for ms in offsets_ms:
+        assert BAG_START + ms * MS in values
+    # 100 Hz of wall time between messages: at rate 2, steps of 20 ms of bag time.
+    between = [v for v in values if BAG_START + 350 * MS < v < BAG_START + 900 * MS]
+    assert 20 <= len(between) <= 30, len(between)
+    steps = [b - a_ for a_, b in zip(between, between[1:])]
+    assert statistics.median(steps) == pytest.approx(20 * MS, abs=0.1 * MS)
+    # The clock follows the wall clock at the rate.
+    wall = [t for t, _m in clock]
+    errors = [(wall[i] - wall[0]) * rate - (values[i] - values[0]) * 1e-9 for i in range(len(values))]
+    assert max(abs(e) for e in errors) < MAX_LIMIT * rate
+    assert "/clock: published" in out and "(generated)" in out
+
+
+def _selection_bag(tmp_path: Path) -> Path:
+    messages = []
+    for k in range(10):
+        messages.append(("/a", BAG_START + k * 100 * MS, _text(f"a{k}")))
+        messages.append(("/b", BAG_START + k * 100 * MS + 10 * MS, _text(f"b{k}")))
+        messages.append(("/c", BAG_START + k * 100 * MS + 60 * MS, _text(f"c{k}")))
+    return _write_bag(tmp_path / "selection", messages)
+
+
+def test_topics_and_remap_select_and_rename(tmp_path, harness):
+    bag = _selection_bag(tmp_path)
+    got = {topic: _listen(harness, topic, String) for topic in ("/a", "/b", "/c", "/b2")}
+    code, out, err = _replay(harness, bag, "--topics", "/a", "/b", "--remap", "/b:=/b2", "--wait-for-subscribers", "1")
+    assert code == 0, err
+    data = {topic: [m.data for _t, m in received] for topic, received in got.items()}
+    assert data == {"/a": [f"a{k}" for k in range(10)], "/b": [], "/c": [], "/b2": [f"b{k}" for k in range(10)]}
+    assert "/b2: published 10 (from /b)" in out
+
+
+def test_exclude_and_start_offset_skip_what_they_should(tmp_path, harness):
+    bag = _selection_bag(tmp_path)
+    got = {topic: _listen(harness, topic, String) for topic in ("/a", "/b", "/c")}
+    code, out, err = _replay(harness, bag, "--exclude", "/a", "--start-offset", "0.45", "--wait-for-subscribers", "1")
+    assert code == 0, err
+    data = {topic: [m.data for _t, m in received] for topic, received in got.items()}
+    # From 0.45 s after the bag's first message: /b from 0.51 s, /c from 0.46 s.
+    assert data == {"/a": [], "/b": [f"b{k}" for k in range(5, 10)], "/c": [f"c{k}" for k in range(4, 10)]}
+    # The first message comes 0.46 - 0.45 s after the start, the schedule is kept from there.
+    first = got["/c"][0][0]
+    assert got["/b"][0][0] - first == pytest.approx(0.05, abs=MAX_LIMIT)
+    assert got["/c"][-1][0] - first == pytest.approx(0.5, abs=MAX_LIMIT)
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
+def test_loop_replays_until_interrupted(tmp_path, harness, stop_signal):
+    bag = _write_bag(tmp_path / "loop", [("/a", BAG_START + k * 50 * MS, _text(f"a{k}")) for k in range(5)])
+    a = _listen(harness, "/a", String)
+    process = _start(bag, "--loop", "--wait-for-subscribers", "1")
+    try:
+        assert harness.spin_until(lambda: len(a) >= 13 or process.poll() is not None, timeout=20.0)
+        assert process.poll() is None, "--loop ended by itself"
+        process.send_signal(stop_signal)
+        out, err = process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, err
+    harness.spin_for(0.2)
+    data = [m.data for _t, m in a]
+    assert data == [f"a{k % 5}" for k in range(len(data))]
+    # Each pass restarts the timing: the first message of pass 2 comes right after the last of pass 1
+    # (its due time is the start of the pass), the second 50 ms later.
+    assert a[6][0] - a[5][0] == pytest.approx(0.05, abs=MAX_LIMIT)
+    assert "complete passes" in out
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("case", ["missing", "garbage_file", "garbage_in_directory", "bad_rate", "bad_remap"])
+def test_unreadable_bags_and_bad_options_exit_2_with_one_line(tmp_path, case):
+    bag = tmp_path / "bag.mcap"
+    extra: list[str] = []
+    if case == "missing":
+        bag = tmp_path / "nowhere"
+    elif case == "garbage_file":
+        bag.write_bytes(random.Random(1).randbytes(4096))
+    elif case == "garbage_in_directory":
+        bag = tmp_path / "dir"
+        bag.mkdir()
+        (bag / "dir_0.mcap").write_bytes(b"not an mcap file at all" * 10)
+    else:
+        _write_bag(tmp_path / "good", [("/a", BAG_START, _text("x"))])
+        bag = tmp_path / "good"
+        extra = ["--rate", "0"] if case == "bad_rate" else ["--remap", "/a=/b"]
+    process = _start(bag, *extra)
+    out, err = process.communicate(timeout=30)
+    assert process.returncode == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("wmr_replay: "), err
+    assert "Traceback" not in err
+
+
+def test_truncated_bag_replays_its_readable_part_with_a_warning(tmp_path, harness):
+    # Uncompressed 80 kB messages: rosbags closes an MCAP chunk after 1 MiB, so the bag has several
+    # chunks; the file is cut inside the second one and metadata.yaml removed (a crashed recorder).
+    big = [("/big", BAG_START + 10 * MS + k * 100 * MS, _text(f"{k:03d}" + "x" * 80_000)) for k in range(30)]
+    bag = _write_bag(tmp_path / "crashed", [("/latched", BAG_START, _text("latched")), *big],
+                     latched=["/latched"], compression="none")
+    (bag / "metadata.yaml").unlink()
+    file = next(bag.glob("*.mcap"))
+    file.write_bytes(file.read_bytes()[: int(file.stat().st_size * 0.6)])
+    readable = read_bag(bag).messages.get("/big", [])
+    assert 0 < len(readable) < len(big)
+    received = _listen(harness, "/big", String)
+    late: list[Any] = []
+    subscribed: list[bool] = []
+
+    def subscribe_late(_process) -> None:
+        # Transient-local from the MCAP channel metadata (there is no metadata.yaml).
+        if received and not subscribed:
+            subscribed.append(True)
+            harness.probe.create_subscription(String, "/latched", late.append, LATCHED)
+
+    code, out, err = _replay(harness, bag, "--wait-for-subscribers", "/big:1", during=subscribe_late)
+    assert code == 0, err
+    assert [m.data for _t, m in received] == [m.data for _topic, _t, m in big[: len(readable)]]
+    assert [m.data for m in late] == ["latched"]
+    assert "warning" in err and "truncated" in err
+    assert f"/big: published {len(readable)}" in out
