@@ -188,7 +188,8 @@ def main() -> None:
     drops = 0
     for topic, counts in sorted(run["recorded"].items()):
         received = int(counts.split(",")[0])
-        expected = 1 if topic in ("/reference/path", "/sim/done") else run["steps"]
+        # The reference generator publishes one tick ahead on simulated time.
+        expected = {"/reference/path": 1, "/sim/done": 1, "/reference": run["steps"] + 1}.get(topic, run["steps"])
         drops += max(0, expected - received)
         print(f"  {topic}: {counts} (expected {expected})")
     print(f"  drops: {drops}")
