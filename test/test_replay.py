@@ -19,17 +19,28 @@ import pytest
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from ros_harness import Harness, new_context
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from ros_harness import Harness, new_context
 from wmr_slip_control.bag.reader import read_bag
 from wmr_slip_control.bag.writer import BagWriter
 from wmr_slip_control.nodes import convert
 from wmr_slip_control.nodes.qos import LATCHED, STREAM
 from wmr_slip_control.tools import replay
-from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
+from wmr_slip_control.tools.launch import (
+    find_executable,
+    ros_environment,
+    session_domain_id,
+)
 
 BAG_START = 1_700_000_000_123_000_000
 """Log time of the first message (ns): a wall-clock-like epoch, to check the /clock conversion."""

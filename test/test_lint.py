@@ -1,0 +1,17 @@
+"""Static checks of the package: no unused imports or names, sorted imports, no syntax errors,
+no mutable defaults (ruff, pinned in requirements-dev.txt)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_ruff_finds_nothing():
+    ruff = Path(sys.executable).parent / "ruff"
+    completed = subprocess.run(
+        [str(ruff), "check", "--no-cache", "--select", "F,E9,I,B006,B017", "--line-length", "120",
+         "--target-version", "py311", "wmr_slip_control", "benchmarks", "test"],
+        cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
