@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 import rclpy
 from rclpy.context import Context
@@ -93,3 +94,15 @@ def new_context() -> Context:
     context = Context()
     rclpy.init(context=context)
     return context
+
+
+@contextmanager
+def harness_in_new_context() -> Iterator[Harness]:
+    """A harness in a context of its own, shut down afterwards."""
+    context = new_context()
+    harness = Harness(context)
+    try:
+        yield harness
+    finally:
+        harness.close()
+        context.try_shutdown()

@@ -13,7 +13,12 @@ from wmr_slip_control.core.fuzzy_pid import (
     memberships,
 )
 from wmr_slip_control.core.geometry import Pose2D
-from wmr_slip_control.core.kinematics import NO_SLIP, BodyTwist, SkidSteerGeometry, inverse_kinematics
+from wmr_slip_control.core.kinematics import (
+    NO_SLIP,
+    BodyTwist,
+    SkidSteerGeometry,
+    inverse_kinematics,
+)
 from wmr_slip_control.core.tracker import WheelMapping, tracking_error
 from wmr_slip_control.core.trajectories import ReferenceSample
 

@@ -4,7 +4,12 @@ import math
 
 import pytest
 
-from wmr_slip_control.core.kinematics import SkidSteerGeometry, Slip, WheelSpeeds, forward_kinematics
+from wmr_slip_control.core.kinematics import (
+    SkidSteerGeometry,
+    Slip,
+    WheelSpeeds,
+    forward_kinematics,
+)
 from wmr_slip_control.core.limits import (
     UNLIMITED,
     LimitReport,

@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 from rclpy.parameter import Parameter
-from ros_harness import CONFIG, Harness, new_context, params_args
+from ros_harness import CONFIG, params_args
 
 from wmr_slip_control.core.gains import PAPER_GAINS
 from wmr_slip_control.nodes.bag_recorder import BagRecorder
@@ -15,17 +15,11 @@ from wmr_slip_control.nodes.skid_steer_sim import SkidSteerSim
 from wmr_slip_control.nodes.slip_observer import SlipObserverNode
 from wmr_slip_control.nodes.tracker import TrackerNode
 from wmr_slip_control.params.spec import ParameterError
-from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
-
-
-@pytest.fixture
-def harness():
-    context = new_context()
-    h = Harness(context)
-    yield h
-    h.close()
-    context.try_shutdown()
-
+from wmr_slip_control.tools.launch import (
+    find_executable,
+    ros_environment,
+    session_domain_id,
+)
 
 NODES = {
     "tracker": TrackerNode,

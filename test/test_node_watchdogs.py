@@ -8,7 +8,7 @@ import time
 import pytest
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
-from ros_harness import CONFIG, Harness, new_context, params_args
+from ros_harness import CONFIG, Harness, params_args
 from sensor_msgs.msg import JointState
 
 from wmr_slip_control.core.geometry import Pose2D
@@ -22,15 +22,6 @@ from wmr_slip_control.params.spec import NodeSchema
 ODOM_TIMEOUT = 0.3
 WATCHDOG_RATE = 20.0
 REFERENCE = ReferenceSample(1.0, 0.0, 0.0, 1.0, 0.5)
-
-
-@pytest.fixture
-def harness():
-    context = new_context()
-    h = Harness(context)
-    yield h
-    h.close()
-    context.try_shutdown()
 
 
 def _tracker(harness: Harness, **params) -> TrackerNode:

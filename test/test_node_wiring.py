@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
-from ros_harness import CONFIG, Harness, new_context, params_args
+from ros_harness import CONFIG, params_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
@@ -29,15 +29,6 @@ from wmr_slip_control.params.scenario import load_scenario
 
 SCENARIO = CONFIG / "scenarios" / "paper_circle.yaml"
 JOINTS = ["front_left_wheel_joint", "rear_left_wheel_joint", "front_right_wheel_joint", "rear_right_wheel_joint"]
-
-
-@pytest.fixture
-def harness():
-    context = new_context()
-    h = Harness(context)
-    yield h
-    h.close()
-    context.try_shutdown()
 
 
 def plant_measurements(steps: int):

@@ -13,7 +13,13 @@ from wmr_slip_control.core.plant import (
     SensorNoise,
     SkidSteerPlant,
 )
-from wmr_slip_control.core.slip import OilPatch, Perturbation, SlipField, SlipSchedule, SlipStep
+from wmr_slip_control.core.slip import (
+    OilPatch,
+    Perturbation,
+    SlipField,
+    SlipSchedule,
+    SlipStep,
+)
 
 R = 0.05  # wheel radius, m
 B = 0.2  # track width, m

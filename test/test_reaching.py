@@ -4,7 +4,11 @@ import math
 
 import pytest
 
-from wmr_slip_control.core.reaching import DoublePowerLaw, ExponentialLaw, VariableExponentLaw
+from wmr_slip_control.core.reaching import (
+    DoublePowerLaw,
+    ExponentialLaw,
+    VariableExponentLaw,
+)
 
 # Gains that satisfy the paper's constraints (a > 1, 0 < B < 1); docs/paper-notes.md section 6.
 ANGLE_LAW = VariableExponentLaw(linear=6.0, power=2.0, fractional=1.0, exponent=1.5, fractional_exponent=0.5)

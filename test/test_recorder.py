@@ -18,7 +18,11 @@ from std_msgs.msg import Empty
 from wmr_slip_control.nodes import convert
 from wmr_slip_control.nodes.bag_recorder import BagRecorder
 from wmr_slip_control.nodes.qos import LATCHED
-from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
+from wmr_slip_control.tools.launch import (
+    find_executable,
+    ros_environment,
+    session_domain_id,
+)
 
 
 def _odom(k: int) -> Odometry:
