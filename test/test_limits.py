@@ -11,7 +11,6 @@ from wmr_slip_control.core.kinematics import (
     forward_kinematics,
 )
 from wmr_slip_control.core.limits import (
-    UNLIMITED,
     LimitReport,
     WheelCommandLimits,
     limit_accel,
@@ -137,11 +136,11 @@ def test_without_a_previous_command_the_acceleration_limit_is_skipped():
     # An infinite acceleration limit is skipped as well, even with a previous command.
     limited, report = limit_wheel_command(WheelSpeeds(30.0, 20.0), WheelSpeeds(0.0, 0.0), WheelCommandLimits(), 0.01)
     assert limited == WheelSpeeds(30.0, 20.0)
-    assert report == UNLIMITED
+    assert report == LimitReport(1.0, 1.0, True)
 
 
 def test_limit_report_is_saturated_when_either_scale_is_below_one():
-    assert not UNLIMITED.saturated
+    assert not LimitReport(1.0, 1.0, True).saturated
     assert LimitReport(0.99, 1.0, True).saturated
     assert LimitReport(1.0, 0.5, False).saturated
     assert not LimitReport(1.0, 1.0, True).saturated

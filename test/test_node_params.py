@@ -136,3 +136,12 @@ def test_malformed_ros_arguments_exit_2_without_a_traceback():
                                env=ros_environment(session_domain_id()), capture_output=True, text=True, timeout=60)
     assert completed.returncode == 2
     assert "invalid ROS arguments" in completed.stderr and "Traceback" not in completed.stderr
+
+
+def test_gains_that_break_the_papers_constraints_are_warned_about(harness, capfd):
+    harness.add(TrackerNode(context=harness.context, cli_args=params_args(CONFIG / "tracker.yaml",
+                                                                          gains__preset="paper")))
+    err = capfd.readouterr().err
+    assert "the heading variable_exponent law" in err and "breaks the paper's constraints" in err
+    harness.add(TrackerNode(context=harness.context, cli_args=params_args(CONFIG / "tracker.yaml")))
+    assert "breaks the paper's constraints" not in capfd.readouterr().err

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from wmr_slip_control.core.simulator import Scenario
-from wmr_slip_control.params.files import node_overrides, nodes_in, read_params_file
+from wmr_slip_control.params.files import node_overrides, read_params_file
 from wmr_slip_control.params.scenario import config_dir, default_windows, load_scenario
 from wmr_slip_control.params.schemas import SCHEMAS
 from wmr_slip_control.params.spec import NodeSchema, ParameterError, ParamSpec
@@ -251,7 +251,6 @@ def test_leading_slash_and_bare_node_names_both_match(tmp_path):
     bare = write(tmp_path, "b.yaml", "tracker:\n  ros__parameters:\n    y: 2\nother:\n  ros__parameters:\n    z: 3\n")
     assert node_overrides([slash, bare], "tracker") == {"x": 1, "y": 2}
     assert node_overrides([slash, bare], "other") == {"z": 3}
-    assert nodes_in([slash, bare]) == {"tracker", "other"}
 
 
 SECTION_FILES = {

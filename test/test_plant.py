@@ -475,3 +475,17 @@ def test_a_slip_step_inside_a_sub_step_ends_that_sub_step(step_time):
     plant = _plant(field=SlipField(SlipSchedule(steps=(SlipStep(step_time, 0.4, 0.4),))))
     _run(plant, WheelSpeeds(30.0, 36.0), 310)
     assert plant.true_pose.yaw == pytest.approx(1.5 * step_time + 0.9 * (3.1 - step_time), abs=1e-9)
+
+
+def test_the_integrators_rates_are_the_kinematic_model():
+    # plant._body_rates fuses Eq. 5 and Eq. 12 for speed; it must equal the kinematics module's
+    # forward_kinematics followed by pose_rate.
+    from wmr_slip_control.core.kinematics import Slip, forward_kinematics, pose_rate
+    from wmr_slip_control.core.plant import _body_rates
+
+    geometry = SkidSteerGeometry()
+    for wl, wr, slip, yaw in ((30.0, 36.0, Slip(0.4, 0.1, 0.2), 0.7), (-5.0, 12.0, Slip(-0.3, 0.6, -0.1), -2.9)):
+        twist = forward_kinematics(WheelSpeeds(wl, wr), slip, geometry)
+        dx, dy, dyaw = pose_rate(yaw, twist, slip.sigma)
+        rates = _body_rates(geometry.wheel_radius, geometry.track_width, wl, wr, slip, yaw)
+        assert rates == pytest.approx((dx, dy, dyaw, twist.v, -slip.sigma * twist.v), rel=1e-14, abs=1e-14)

@@ -14,8 +14,8 @@ from wmr_slip_control.core.slip import (
     SlipSchedule,
     SlipStep,
     contact_points,
-    paper_schedule,
 )
+from wmr_slip_control.params.scenario import load_scenario
 
 GEOMETRY = SkidSteerGeometry(wheel_radius=0.05, track_width=0.2, wheelbase=0.2)
 WIDE = SkidSteerGeometry(wheel_radius=0.05, track_width=0.3, wheelbase=0.5)
@@ -34,7 +34,12 @@ def test_schedule_steps_take_effect_at_their_time():
     assert schedule.at(1e6) == Slip(0.3, -0.2, 0.0)
 
 
-def test_paper_schedule_steps_to_04_at_20_s():
+def paper_schedule() -> SlipSchedule:
+    """The slip of the shipped paper scenarios (config/scenarios/paper_circle.yaml)."""
+    return load_scenario("paper_circle").slip.schedule
+
+
+def test_the_paper_scenarios_slip_steps_to_04_at_20_s():
     schedule = paper_schedule()
     for t in (0.0, 10.0, 19.999):
         assert schedule.at(t) == Slip(0.0, 0.0, 0.0)
@@ -42,7 +47,7 @@ def test_paper_schedule_steps_to_04_at_20_s():
         assert schedule.at(t) == Slip(0.4, 0.4, 0.0)
 
 
-def test_paper_schedule_perturbs_by_at_most_005_between_32_and_35_s():
+def test_the_paper_scenarios_slip_is_perturbed_by_at_most_005_between_32_and_35_s():
     schedule = paper_schedule()
     values = [schedule.at(32.0 + k * 1e-3) for k in range(3000)]
     deviations = [(v.left - 0.4, v.right - 0.4) for v in values]

@@ -38,7 +38,13 @@ from dataclasses import dataclass
 
 from .geometry import Pose2D
 from .kinematics import BodyTwist, Slip, WheelSpeeds
-from .tracker import TrackerOutput, WheelMapping, map_to_wheels, sideslip_reference, tracking_error
+from .tracker import (
+    TrackerOutput,
+    WheelMapping,
+    map_to_wheels,
+    sideslip_reference,
+    tracking_error,
+)
 from .trajectories import ReferenceSample
 
 _N, _Z, _P = -1.0, 0.0, 1.0

@@ -52,8 +52,6 @@ class LimitReport(NamedTuple):
         return self.speed_scale < 1.0 or self.accel_scale < 1.0
 
 
-UNLIMITED = LimitReport(1.0, 1.0, True)
-
 
 def limit_speed(command: WheelSpeeds, max_wheel_speed: float) -> tuple[WheelSpeeds, float]:
     """Scale both sides so that neither exceeds ``max_wheel_speed``; returns the factor."""

@@ -180,7 +180,8 @@ def _wheel_motion(speed: float, command: float, limits: ActuatorLimits, duration
 
 def _body_rates(r: float, b: float, wheel_left: float, wheel_right: float, slip: Slip,
                 yaw: float) -> tuple[float, float, float, float, float]:
-    """(dX/dt, dY/dt, dyaw/dt, M, lateral speed) of paper Eq. 12."""
+    """(dX/dt, dY/dt, dyaw/dt, M, lateral speed): kinematics.forward_kinematics and pose_rate
+    (Eq. 5, 12) fused into one call for the integrator's inner loop (tested equal)."""
     v_left = r * wheel_left * (1.0 - slip.left)
     v_right = r * wheel_right * (1.0 - slip.right)
     forward = 0.5 * (v_left + v_right)

@@ -209,21 +209,3 @@ class SlipField:
 
 def _clip_wheel(value: float) -> float:
     return min(max(value, MIN_WHEEL_SLIP), MAX_WHEEL_SLIP)
-
-
-def paper_schedule(
-    onset_time: float = 20.0,
-    onset_slip: float = 0.4,
-    perturbation_start: float = 32.0,
-    perturbation_end: float = 35.0,
-    perturbation_amplitude: float = 0.05,
-    perturbation_frequency: float = 1.0,
-    seed: int = 0,
-) -> SlipSchedule:
-    """The paper's slip (Section 5.1): both sides step to 0.4 at 20 s, a +-0.05 perturbation
-    from 32 s to 35 s."""
-    return SlipSchedule(
-        steps=(SlipStep(onset_time, onset_slip, onset_slip),),
-        perturbation=Perturbation(perturbation_start, perturbation_end, perturbation_amplitude,
-                                  perturbation_frequency, seed),
-    )

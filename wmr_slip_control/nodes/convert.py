@@ -40,7 +40,15 @@ from ..core.observer import SlipEstimate
 from ..core.plant import PlantMeasurement
 from ..core.tracker import TrackingError
 from ..core.trajectories import ReferenceSample
-from ..messages import NS_PER_S, observer_input, pose_of, reference_of, side_speeds, slip_of, to_ns
+from ..messages import (
+    NS_PER_S,
+    observer_input,
+    pose_of,
+    reference_of,
+    side_speeds,
+    slip_of,
+    to_ns,
+)
 
 __all__ = [
     "error_vector", "joint_state", "observer_input", "odometry", "pose_of", "reference_odometry",

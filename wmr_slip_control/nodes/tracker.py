@@ -63,7 +63,7 @@ class TrackerNode(WmrNode):
         self._frame = values["frame_id"]
         self._exact = values["sync"] == "exact"
         self._configure(values)
-        self._tracker: Tracker = controller_spec(values).build()
+        self._tracker: Tracker = self._build(values)
 
         self._references = _Stamped()
         self._estimates = _Stamped()
@@ -96,8 +96,19 @@ class TrackerNode(WmrNode):
     def _reconfigure(self, values: dict) -> None:
         previous = self._tracker.previous
         self._configure(values)
-        self._tracker = controller_spec(values).build()
+        self._tracker = self._build(values)
         self._tracker.reset(previous)
+
+    def _build(self, values: dict) -> Tracker:
+        spec = controller_spec(values)
+        if spec.kind == "sliding_mode":
+            gains = spec.gains.sliding_mode_gains(spec.reaching_law, spec.lateral_gain)
+            for surface, law in (("heading", gains.heading_law), ("position", gains.position_law)):
+                if not law.satisfies_constraints():
+                    self.get_logger().warn(
+                        f"the {surface} {spec.reaching_law} law {law} breaks the paper's constraints "
+                        "(exponent > 1, 0 < fractional exponent < 1): finite-time reaching is not guaranteed")
+        return spec.build()
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds

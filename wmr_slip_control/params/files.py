@@ -85,11 +85,3 @@ def node_overrides(paths: Sequence[Path], node: str) -> dict[str, Any]:
         if name in matching:
             merged.update(values)
     return merged
-
-
-def nodes_in(paths: Sequence[Path]) -> set[str]:
-    """Node names with their own section in any of the files."""
-    names: set[str] = set()
-    for path in paths:
-        names.update(key.lstrip("/") for key in read_params_file(path) if key not in WILDCARDS)
-    return names

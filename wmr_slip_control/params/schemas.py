@@ -18,7 +18,15 @@ from ..core.limits import WheelCommandLimits
 from ..core.observer import DISCRETISATIONS, ObserverConfig
 from ..core.plant import ActuatorLimits, PlantConfig, SensorNoise
 from ..core.simulator import CONTROLLERS, ControllerSpec
-from ..core.slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, OilPatch, Perturbation, SlipField, SlipSchedule, SlipStep
+from ..core.slip import (
+    MAX_WHEEL_SLIP,
+    MIN_WHEEL_SLIP,
+    OilPatch,
+    Perturbation,
+    SlipField,
+    SlipSchedule,
+    SlipStep,
+)
 from ..core.tracker import WheelMapping
 from ..core.trajectories import TRAJECTORY_KINDS, TrajectorySpec
 from .spec import NodeSchema, ParamSpec

@@ -20,7 +20,15 @@ from typing import Sequence
 
 from ..params.scenario import node_files, scenario_path
 from ..params.spec import ParameterError
-from .launch import Child, LaunchError, node_command, ros_environment, session_domain_id, start, stop_all
+from .launch import (
+    Child,
+    LaunchError,
+    node_command,
+    ros_environment,
+    session_domain_id,
+    start,
+    stop_all,
+)
 
 START_ORDER = ("bag_recorder", "slip_observer", "tracker", "reference_generator", "skid_steer_sim")
 """The recorder first so that it hears everything; the plant last (it waits for the graph)."""

@@ -33,7 +33,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..bag.reader import BagReadError, Deserializer, RawMessage, read_bag
-from ..core.evaluation import SLIP_VARIABLES, TRACKING_VARIABLES, RunSeries, evaluate_run, slip_episodes
+from ..core.evaluation import (
+    SLIP_VARIABLES,
+    TRACKING_VARIABLES,
+    RunSeries,
+    evaluate_run,
+    slip_episodes,
+)
 from ..core.geometry import Pose2D
 from ..core.kinematics import Slip
 from ..core.limits import WheelCommandLimits
@@ -41,10 +47,24 @@ from ..core.metrics import Window, chattering_index, rms
 from ..core.observer import ObserverStepError, SlidingModeSlipObserver
 from ..core.tracker import ControlDivergenceError, sideslip_reference, tracking_error
 from ..core.trajectories import ReferenceSample
-from ..messages import observer_input, pose_of, reference_of, side_speeds, slip_of, stamp_ns
+from ..messages import (
+    observer_input,
+    pose_of,
+    reference_of,
+    side_speeds,
+    slip_of,
+    stamp_ns,
+)
 from ..params.files import node_overrides
 from ..params.scenario import config_dir
-from ..params.schemas import LEFT_JOINTS, RIGHT_JOINTS, SLIP_OBSERVER, TRACKER, controller_spec, observer_config
+from ..params.schemas import (
+    LEFT_JOINTS,
+    RIGHT_JOINTS,
+    SLIP_OBSERVER,
+    TRACKER,
+    controller_spec,
+    observer_config,
+)
 from ..params.spec import ParameterError
 from ..tools.plots import plot_comparison, plot_run
 
