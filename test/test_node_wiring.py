@@ -246,3 +246,44 @@ def test_plant_observer_and_tracker_close_the_loop_like_the_offline_simulator(ha
     assert np.max(np.abs(x - expected["x"])) < 1e-9
     assert np.max(np.abs(y - expected["y"])) < 1e-9
     assert np.ptp(x) > 0.5, "the robot did not move"
+
+
+def test_without_lockstep_the_plant_steps_on_the_wall_clock_with_the_newest_command(harness, tmp_path):
+    overrides = tmp_path / "free.yaml"
+    overrides.write_text("skid_steer_sim:\n  ros__parameters:\n    lockstep: false\n    duration: 0.5\n"
+                         "    slip: {step_times: [], step_left: [], step_right: [], step_sigma: []}\n"
+                         "    startup: {wait_for: ['/odom:1', '/sim/done:1'], settle_time: 0.1}\n")
+    node = harness.add(SkidSteerSim(context=harness.context,
+                                    cli_args=params_args(CONFIG / "skid_steer_sim.yaml", SCENARIO, overrides)))
+    odoms = harness.listen("/odom", Odometry)
+    done = harness.listen("/sim/done", Empty, latched=True)
+    harness.publisher("/wheel_cmd", JointState)
+    harness.wait_for_matches([("/wheel_cmd", 1)])
+    command = WheelSpeeds(20.0, 20.0)
+    started = time.monotonic()
+    while not done and time.monotonic() - started < 10.0:
+        harness.publish("/wheel_cmd", convert.wheel_command(time.time_ns(), command, JOINTS[:2], JOINTS[2:]))
+        harness.spin_for(0.02)
+    elapsed = time.monotonic() - started
+    assert done and node.done.result() == 0
+    # 50 steps of 10 ms at real-time factor 1: about half a second of wall time.
+    assert len(odoms) == 50 and 0.4 < elapsed < 2.0
+    # Equal wheel speeds drive straight ahead (initial yaw 2 rad) at r * 20 = 1 m/s once commanded.
+    last = convert.pose_of(odoms[-1])
+    first = convert.pose_of(odoms[0])
+    travelled = math.hypot(last.x - first.x, last.y - first.y)
+    assert 0.2 < travelled < 0.5
+    assert math.remainder(last.yaw - 2.0, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_on_the_wall_clock_the_reference_generator_publishes_at_its_rate_from_its_first_tick(harness):
+    harness.add(ReferenceGenerator(context=harness.context, cli_args=params_args(
+        CONFIG / "reference_generator.yaml", publish_rate=50.0)))
+    references = harness.listen("/reference", Odometry)
+    assert harness.spin_until(lambda: len(references) >= 25, timeout=5.0)
+    stamps = [convert.to_ns(m.header.stamp) for m in references]
+    periods = np.diff(stamps) * 1e-9
+    assert np.median(periods) == pytest.approx(0.02, abs=0.003)
+    # time_origin first_tick: the first reference is the trajectory at t = 0 (the default circle from the origin).
+    first = convert.reference_of(references[0])
+    assert (first.x, first.y, first.v, first.omega) == pytest.approx((0.0, 0.0, 1.8, 1.2), abs=1e-12)

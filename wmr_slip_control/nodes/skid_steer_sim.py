@@ -3,8 +3,8 @@
 Publishes ``/odom``, ``/joint_states``, ``/sim/slip_truth`` (evaluation only), ``/clock`` (when
 it owns simulated time) and ``/sim/done`` at the end of the run; reads ``/wheel_cmd``.
 
-Lockstep (``lockstep: true``): the node waits until the graph is complete (``startup.*``),
-publishes the measurement of step 0 at simulated time 0, and advances from step k to k+1 only
+The node waits until the graph is complete (``startup.*``) and publishes the measurement of
+step 0 at simulated time 0. Lockstep (``lockstep: true``): it advances from step k to k+1 only
 when the ``/wheel_cmd`` stamped with step k's time has arrived; if none arrives within
 ``lockstep_timeout`` (wall clock) it warns and holds the last command. Without lockstep it
 steps on a wall-clock timer, ``realtime_factor`` simulated seconds per second, with the newest
@@ -79,11 +79,8 @@ class SkidSteerSim(WmrNode):
         self._startup_deadline = time.monotonic() + values["startup.timeout"]
         self._settle_time = values["startup.settle_time"]
         self._graph_ready_at: float | None = None
-        if self._lockstep:
-            self._timer = self.create_timer(WATCHDOG_PERIOD, self._wait_for_graph)
-        else:
-            self._timer = self.create_timer(values["control_period"] / values["realtime_factor"], self._free_step)
-            self._start()
+        self._step_period = values["control_period"] / values["realtime_factor"]
+        self._timer = self.create_timer(WATCHDOG_PERIOD, self._wait_for_graph)
         self.get_logger().info(
             f"{self._steps} steps of {values['control_period'] * 1e3:g} ms, "
             f"{'lockstep' if self._lockstep else 'free-running'}; slip: {len(self._plant.slip_field.schedule.steps)} "
@@ -120,7 +117,10 @@ class SkidSteerSim(WmrNode):
             self._graph_ready_at = now
         if now - self._graph_ready_at >= self._settle_time:
             self._timer.cancel()
-            self._timer = self.create_timer(WATCHDOG_PERIOD, self._check_timeout)
+            if self._lockstep:
+                self._timer = self.create_timer(WATCHDOG_PERIOD, self._check_timeout)
+            else:
+                self._timer = self.create_timer(self._step_period, self._free_step)
             self._start()
 
     def _start(self) -> None:
