@@ -30,6 +30,8 @@ from wmr_slip_control.messages import observer_input
 from wmr_slip_control.params.schemas import LEFT_JOINTS, RIGHT_JOINTS
 from wmr_slip_control.tools.evaluate import EVALUATED_TOPICS, build_run, main
 
+REPO = Path(__file__).resolve().parents[1]
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 MSG = TYPESTORE.types
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -761,3 +763,17 @@ def test_the_installed_entry_point_reports_one_line_and_no_traceback(tmp_path):
     assert done.returncode == 2
     assert done.stdout == ""
     assert done.stderr == f"wmr_evaluate: {garbage}: not an MCAP file (bad magic bytes)\n"
+
+
+def test_the_reference_bags_get_the_papers_windows(capsys):
+    # bags/paper_circle: slip step at 20 s, perturbation 32-35 s, recorded to 37 s.
+    assert main([str(REPO / "bags" / "paper_circle"), "--json", "/dev/null"]) == 0
+    out = capsys.readouterr().out
+    for name, span in (("transient", "[0.00, 20.00)"), ("after_onset", "[20.00, 32.00)"),
+                       ("perturbation", "[32.00, 36.99)"), ("whole", "[0.00, 36.99)")):
+        assert f"### window {name} {span} s" in out
+    assert "cross-check over 3700 samples: agrees" in out
+    # bags/oil_patch: wheels crossing the patch's rim are short changes, not perturbations.
+    assert main([str(REPO / "bags" / "oil_patch")]) == 0
+    out = capsys.readouterr().out
+    assert "### window after_onset" in out and "### window change_2" in out and "perturbation" not in out

@@ -16,7 +16,9 @@ would then have done). Neither needs DDS.
 
 Windows: ``--window NAME:START:END`` (seconds from the first odometry stamp), repeatable; else
 ``transient`` (before the first change of the true slip), ``after_onset`` (from the first change
-to the next), ``change_<k>`` (from each later change to the next), and always ``whole``.
+to the next), then from each later change to the next: ``perturbation`` for a change that goes
+on for at least half a second (the paper's 32-35 s perturbation), ``change_<k>`` for a step or a
+short crossing, and always ``whole``.
 """
 
 from __future__ import annotations
@@ -70,6 +72,8 @@ from ..tools.plots import plot_comparison, plot_run
 
 EVALUATED_TOPICS = ("/odom", "/reference", "/slip_estimate", "/sim/slip_truth", "/wheel_cmd", "/tracker/error",
                     "/tracker/cmd_twist", "/joint_states")
+PERTURBATION_MIN_DURATION = 0.5
+"""A later change of the true slip that goes on this long (s) is a perturbation, not a step."""
 CROSS_CHECK_TOLERANCE = 1e-6
 """Largest difference (m, rad) between /tracker/error and the recomputed error that counts as agreement."""
 
@@ -177,12 +181,20 @@ def default_windows(t: np.ndarray, truth: dict[str, np.ndarray]) -> tuple[Window
     end = float(t[-1]) + 1e-9
     windows = []
     if truth:
-        episodes = slip_episodes(truth["t"], truth["left"], truth["right"], truth["sigma"])
-        starts = [start for start, _ in episodes if t[0] < start < end]
-        boundaries = [*starts, end]
+        episodes = [e for e in slip_episodes(truth["t"], truth["left"], truth["right"], truth["sigma"])
+                    if t[0] < e[0] < end]
+        boundaries = [start for start, _ in episodes] + [end]
         windows.append(Window("transient", float(t[0]), boundaries[0]))
-        for k, (start, stop) in enumerate(zip(boundaries[:-1], boundaries[1:])):
-            windows.append(Window("after_onset" if k == 0 else f"change_{k + 1}", start, stop))
+        perturbations = 0
+        for k, ((start, last_change), stop) in enumerate(zip(episodes, boundaries[1:])):
+            if k == 0:
+                name = "after_onset"
+            elif last_change - start >= PERTURBATION_MIN_DURATION:
+                perturbations += 1
+                name = "perturbation" if perturbations == 1 else f"perturbation_{perturbations}"
+            else:
+                name = f"change_{k + 1}"
+            windows.append(Window(name, start, stop))
     windows.append(Window("whole", float(t[0]), end))
     return tuple(w for w in windows if w.end > w.start)
 
