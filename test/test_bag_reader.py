@@ -344,3 +344,13 @@ def test_a_bag_split_over_two_files_is_merged(tmp_path, records):
                                                                  "/joint_states": 10}
     for topic, expected in expected_by_topic(records).items():
         assert as_pairs(contents.messages[topic]) == expected
+
+
+def test_the_reader_reports_which_topics_were_offered_transient_local():
+    # bags/paper_circle: /reference/path and /sim/done are latched, the streams are not; the same
+    # answer comes from metadata.yaml (rosbags' reader) and from the MCAP channel metadata alone.
+    bag = Path(__file__).resolve().parents[1] / "bags" / "paper_circle"
+    for path in (bag, bag / "paper_circle.mcap"):
+        topics = read_bag(path).topics
+        assert topics["/reference/path"].latched is True and topics["/sim/done"].latched is True
+        assert topics["/odom"].latched is False and topics["/wheel_cmd"].latched is False

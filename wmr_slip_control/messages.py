@@ -7,6 +7,7 @@ names, so these readers serve both; the fields are documented in
 
 from __future__ import annotations
 
+import importlib
 import math
 from typing import Any, Sequence
 
@@ -68,3 +69,9 @@ def observer_input(odom: Any, wheels: WheelSpeeds) -> ObserverInput:
     pose = pose_of(odom)
     return ObserverInput(stamp_ns(odom), pose.x, pose.y, pose.yaw, float(odom.twist.twist.linear.x),
                          wheels.left, wheels.right)
+
+
+def message_class_of(msgtype: str) -> Any:
+    """The installed Python message class of ``pkg/msg/Name`` (importing it, not ROS itself)."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)

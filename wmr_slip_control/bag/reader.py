@@ -22,7 +22,7 @@ from typing import Any, Iterable, Iterator
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, SeekingReader
-from rosbags.interfaces import MessageDefinitionFormat
+from rosbags.interfaces import MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -35,10 +35,37 @@ class BagReadError(RuntimeError):
 
 @dataclass
 class TopicInfo:
-    """A topic found in the bag: message type and the number of messages read."""
+    """A topic found in the bag: message type, the number of messages read, and whether it was
+    offered transient-local (``None`` when the bag does not say)."""
 
     msgtype: str
     count: int = 0
+    latched: bool | None = None
+
+
+def offered_latched(profiles: Any) -> bool | None:
+    """Whether any recorded offered QoS profile was transient-local: rosbags ``Qos`` records, or
+    the YAML text of MCAP channel metadata; ``None`` when the profiles say nothing."""
+    if isinstance(profiles, str):
+        try:
+            profiles = yaml.safe_load(profiles)
+        except yaml.YAMLError:
+            return None
+    if not isinstance(profiles, list):
+        return None
+    known = False
+    for profile in profiles:
+        if isinstance(profile, Qos):
+            durability: Any = profile.durability.name
+        elif isinstance(profile, dict) and "durability" in profile:
+            durability = profile["durability"]
+        else:
+            continue
+        known = True
+        # rmw_qos_durability_policy_e: 1 is TRANSIENT_LOCAL (older metadata writes the enum value).
+        if str(durability).strip().lower() in ("transient_local", "1"):
+            return True
+    return False if known else None
 
 
 @dataclass
@@ -131,7 +158,7 @@ def _scan_mcap(file: Path, topics: set[str] | None, contents: BagContents) -> No
 
 def _merge(part: BagContents, contents: BagContents) -> None:
     for topic, info in part.topics.items():
-        contents.topics.setdefault(topic, TopicInfo(info.msgtype)).count += info.count
+        contents.topics.setdefault(topic, TopicInfo(info.msgtype, latched=info.latched)).count += info.count
     for topic, messages in part.messages.items():
         for message in messages:
             message.sequence += contents.count
@@ -145,7 +172,10 @@ def _collect(records: Iterable[tuple[Any, Any, Any]], contents: BagContents) -> 
         msgtype = schema.name if schema is not None else channel.schema_id
         if schema is not None and schema.encoding == "ros2msg":
             contents.schemas.setdefault(schema.name, schema.data.decode())
-        info = contents.topics.setdefault(channel.topic, TopicInfo(str(msgtype)))
+        info = contents.topics.get(channel.topic)
+        if info is None:
+            info = contents.topics[channel.topic] = TopicInfo(
+                str(msgtype), latched=offered_latched(channel.metadata.get("offered_qos_profiles")))
         info.count += 1
         contents.messages.setdefault(channel.topic, []).append(
             RawMessage(channel.topic, str(msgtype), message.log_time, message.data, contents.count))
@@ -157,7 +187,8 @@ def _read_rosbag2(directory: Path, topics: set[str] | None, contents: BagContent
     with Reader(directory) as reader:
         connections = [c for c in reader.connections if topics is None or c.topic in topics]
         for connection in connections:
-            contents.topics.setdefault(connection.topic, TopicInfo(connection.msgtype))
+            contents.topics.setdefault(connection.topic, TopicInfo(
+                connection.msgtype, latched=offered_latched(getattr(connection.ext, "offered_qos_profiles", None))))
             if connection.msgdef.format == MessageDefinitionFormat.MSG and connection.msgdef.data:
                 contents.schemas.setdefault(connection.msgtype, connection.msgdef.data)
         # rosbags returns log-time order with equal times in file order: the storage order.

@@ -10,7 +10,6 @@ node reports per topic how many messages it received and wrote.
 
 from __future__ import annotations
 
-import importlib
 import time
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ from rosbags.interfaces import (
 )
 
 from ..bag.writer import BagWriteError, BagWriter
+from ..messages import message_class_of
 from ..params.schemas import BAG_RECORDER
 from ..params.spec import ParameterError
 from .params import declare
@@ -96,7 +96,7 @@ class BagRecorder(WmrNode):
         qos = QoSProfile(depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-        message_class = _message_class(msgtype)
+        message_class = message_class_of(msgtype)
         self._subscriptions_by_topic[topic] = self.create_subscription(
             message_class, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
 
@@ -115,12 +115,6 @@ class BagRecorder(WmrNode):
         if missing:
             self.get_logger().warn(f"never published, not in the bag: {missing}")
         self.get_logger().info(f"bag: {self._bag.path}")
-
-
-def _message_class(msgtype: str) -> type:
-    """The rclpy message class of ``pkg/msg/Name``."""
-    package, _, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 main = main_for(BagRecorder)

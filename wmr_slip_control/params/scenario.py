@@ -68,17 +68,18 @@ def scenario_path(name_or_path: str) -> Path:
     return named
 
 
-def node_files(node: str, scenario: Path, extra: Sequence[Path] = ()) -> list[Path]:
-    """The ``--params-file`` list of ``node`` in a run of ``scenario``."""
-    return [config_dir() / f"{node}.yaml", scenario, *extra]
+def node_files(node: str, scenario: Path | None, extra: Sequence[Path] = ()) -> list[Path]:
+    """The ``--params-file`` list of ``node`` in a run of ``scenario`` (or with ``extra`` alone)."""
+    return [config_dir() / f"{node}.yaml", *([scenario] if scenario is not None else []), *extra]
 
 
 ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """Parameters every rclpy node has; they mean nothing offline."""
 
 
-def node_values(schema: NodeSchema, scenario: Path, extra: Sequence[Path] = ()) -> dict[str, Any]:
-    """The resolved parameters of ``schema.node`` in a run of ``scenario``."""
+def node_values(schema: NodeSchema, scenario: Path | None, extra: Sequence[Path] = ()) -> dict[str, Any]:
+    """The resolved parameters of ``schema.node`` in a run of ``scenario`` (``None``: the package
+    default file, then ``extra``)."""
     files = node_files(schema.node, scenario, extra)
     overrides = {name: value for name, value in node_overrides(files, schema.node).items()
                  if name not in ROS_BUILTIN_PARAMETERS and not name.startswith("qos_overrides.")}

@@ -57,8 +57,7 @@ from ..messages import (
     slip_of,
     stamp_ns,
 )
-from ..params.files import node_overrides
-from ..params.scenario import config_dir
+from ..params.scenario import node_values
 from ..params.schemas import (
     LEFT_JOINTS,
     RIGHT_JOINTS,
@@ -297,18 +296,10 @@ def saturated_samples(command: dict[str, np.ndarray], limits: WheelCommandLimits
 
 # ---------------------------------------------------------------------------------------- re-runs
 
-def _params(path: Path, schema: Any) -> dict[str, Any]:
-    """A node's values from the package default file and ``path`` on top."""
-    files = [config_dir() / f"{schema.node}.yaml", path]
-    values = node_overrides(files, schema.node)
-    values = {k: v for k, v in values.items() if k != "use_sim_time" and not k.startswith("qos_overrides.")}
-    return schema.resolve(values, source=str(path))
-
-
 def rerun_observer(messages: dict[str, list[RawMessage]], deserialize: Deserializer, params_file: Path,
                    run: BagRun) -> dict[str, Any]:
     """The core observer with other parameters on the recorded measurements."""
-    values = _params(params_file, SLIP_OBSERVER)
+    values = node_values(SLIP_OBSERVER, None, [params_file])
     observer = SlidingModeSlipObserver(observer_config(values))
     odom = {stamp_ns(m): m for m in deserialize.all(messages.get("/odom", []))}
     wheels = {}
@@ -353,7 +344,7 @@ def rerun_observer(messages: dict[str, list[RawMessage]], deserialize: Deseriali
 def rerun_tracker(messages: dict[str, list[RawMessage]], deserialize: Deserializer, params_file: Path,
                   run: BagRun) -> dict[str, Any]:
     """The tracker's law with other parameters on the recorded odometry, reference and estimate."""
-    values = _params(params_file, TRACKER)
+    values = node_values(TRACKER, None, [params_file])
     tracker = controller_spec(values).build()
     references = {stamp_ns(m): reference_of(m) for m in deserialize.all(messages.get("/reference", []))}
     estimates = {stamp_ns(m): slip_of(m) for m in deserialize.all(messages.get("/slip_estimate", []))}
@@ -519,8 +510,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--figures", type=Path)
     args = parser.parse_args(argv)
     try:
-        limits_values = _params(args.tracker_params, TRACKER) if args.tracker_params else \
-            TRACKER.resolve({k: v for k, v in node_overrides([config_dir() / "tracker.yaml"], "tracker").items()})
+        limits_values = node_values(TRACKER, None, [args.tracker_params] if args.tracker_params else [])
         limits = WheelCommandLimits(limits_values["limits.max_wheel_speed"], limits_values["limits.max_wheel_accel"])
         joints = (args.left_joints.split(","), args.right_joints.split(","))
         runs: list[BagRun] = []

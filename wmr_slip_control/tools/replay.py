@@ -25,7 +25,6 @@ cannot be read or a bad option. See docs/replay.md.
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import signal
 import sys
@@ -35,9 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-import yaml
-
 from ..bag.reader import BagReadError, read_bag
+from ..messages import message_class_of
 
 PROG = "wmr_replay"
 PROJECT_LATCHED = ("/reference/path", "/sim/done")
@@ -164,81 +162,6 @@ def _check_topic_name(name: str) -> str:
 
 # ------------------------------------------------------------------------------------- the bag
 
-def _transient_local(profiles: Any) -> bool | None:
-    """Whether any offered profile was transient-local; None when the bag does not say."""
-    if isinstance(profiles, str):
-        try:
-            profiles = yaml.safe_load(profiles)
-        except yaml.YAMLError:
-            return None
-    if not isinstance(profiles, list):
-        return None
-    known = False
-    for profile in profiles:
-        if not isinstance(profile, dict) or "durability" not in profile:
-            continue
-        known = True
-        durability = profile["durability"]
-        # rmw_qos_durability_policy_e: 1 is TRANSIENT_LOCAL (older metadata writes the enum value).
-        if str(durability).strip().lower() in ("transient_local", "1"):
-            return True
-    return False if known else None
-
-
-def _mcap_qos(files: Sequence[Path]) -> dict[str, Any]:
-    from mcap.reader import SeekingReader
-    from mcap.records import Channel
-    from mcap.stream_reader import StreamReader
-
-    found: dict[str, Any] = {}
-    for file in files:
-        try:
-            with file.open("rb") as stream:
-                try:
-                    summary = SeekingReader(stream).get_summary()
-                except Exception:  # noqa: BLE001 - damaged summaries: scan the records instead
-                    summary = None
-                if summary is not None:
-                    channels = list(summary.channels.values())
-                else:
-                    stream.seek(0)
-                    channels = []
-                    try:
-                        for record in StreamReader(stream, skip_magic=False).records:
-                            if isinstance(record, Channel):
-                                channels.append(record)
-                    except Exception:  # noqa: BLE001 - the first unreadable record ends the scan
-                        pass
-        except OSError:
-            continue
-        for channel in channels:
-            found.setdefault(channel.topic, channel.metadata.get("offered_qos_profiles"))
-    return found
-
-
-def recorded_qos(path: Path) -> dict[str, bool | None]:
-    """Per topic: offered transient-local (True), volatile (False), unknown (None)."""
-    profiles: dict[str, Any] = {}
-    metadata = path / "metadata.yaml" if path.is_dir() else None
-    if metadata is not None and metadata.is_file():
-        try:
-            info = yaml.safe_load(metadata.read_text())["rosbag2_bagfile_information"]
-            for entry in info.get("topics_with_message_count") or []:
-                topic = entry["topic_metadata"]
-                profiles[topic["name"]] = topic.get("offered_qos_profiles")
-        except Exception:  # noqa: BLE001 - the reader has already warned about a bad metadata.yaml
-            profiles = {}
-    if not profiles:
-        files = [path] if path.is_file() else sorted(path.glob("*.mcap"))
-        profiles = _mcap_qos(files)
-    return {topic: _transient_local(value) for topic, value in profiles.items()}
-
-
-def _message_class(msgtype: str) -> Any:
-    package, _, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
-
-
 def load(args: argparse.Namespace) -> Plan:
     """Read the bag and decide what to publish where and when.
 
@@ -267,18 +190,17 @@ def load(args: argparse.Namespace) -> Plan:
     wanted -= set(args.exclude)
     if args.clock and "/clock" in wanted:
         wanted.discard("/clock")
-    qos = recorded_qos(args.bag)
     tracks: dict[str, Track] = {}
     index_of_topic: dict[str, int] = {}
     for topic in sorted(wanted & topics):
         msgtype = contents.topics[topic].msgtype
         try:
-            message_class = _message_class(msgtype)
+            message_class = message_class_of(msgtype)
         except (ImportError, AttributeError, ValueError):
             warnings.append(f"{topic}: message type {msgtype} is not installed here; not replayed")
             continue
         out = remaps.get(topic, topic)
-        latched = qos.get(topic)
+        latched = contents.topics[topic].latched
         if latched is None:
             latched = topic in PROJECT_LATCHED
         track = tracks.get(out)
