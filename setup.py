@@ -23,7 +23,11 @@ setup(
     maintainer_email="wmr-slip-control@example.com",
     description="Slip-aware sliding-mode trajectory tracking for four-wheel skid-steer robots.",
     license="Apache-2.0",
-    extras_require={"test": ["pytest"]},
+    extras_require={
+        "test": ["pytest"],
+        # wmr_sweep and wmr_tune; make demo and the nodes do not need them.
+        "sweep": ["optuna==5.1.0", "ray==2.61.0", "pyarrow==26.0.1", "tqdm==4.70.1"],
+    },
     entry_points={
         "console_scripts": [
             "reference_generator = wmr_slip_control.nodes.launcher:reference_generator",
@@ -35,6 +39,8 @@ setup(
             "wmr_paper = wmr_slip_control.tools.paper:main",
             "wmr_evaluate = wmr_slip_control.tools.evaluate:main",
             "wmr_replay = wmr_slip_control.tools.replay:main",
+            "wmr_sweep = wmr_slip_control.tools.sweep:main",
+            "wmr_tune = wmr_slip_control.tools.tune:main",
         ],
     },
 )

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -79,13 +79,16 @@ QOS_OVERRIDES_PREFIX = "qos_overrides."
 """ROS's standard QoS parameters, which a node declares when it creates its endpoints."""
 
 
-def node_values(schema: NodeSchema, scenario: Path | None, extra: Sequence[Path] = ()) -> dict[str, Any]:
+def node_values(schema: NodeSchema, scenario: Path | None, extra: Sequence[Path] = (),
+                values: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The resolved parameters of ``schema.node`` in a run of ``scenario`` (``None``: the package
-    default file, then ``extra``)."""
+    default file, then ``extra``), then ``values`` (dotted name -> value, as if from one more file)."""
     files = node_files(schema.node, scenario, extra)
     overrides = {name: value for name, value in node_overrides(files, schema.node).items()
                  if name not in ROS_BUILTIN_PARAMETERS and not name.startswith(QOS_OVERRIDES_PREFIX)}
-    return schema.resolve(overrides, source=", ".join(map(str, files)))
+    overrides.update(values or {})
+    source = ", ".join([*map(str, files), *(["in-memory overrides"] if values else [])])
+    return schema.resolve(overrides, source=source)
 
 
 def default_windows(field: SlipField, duration: float) -> tuple[Window, ...]:
@@ -100,14 +103,23 @@ def default_windows(field: SlipField, duration: float) -> tuple[Window, ...]:
     return change_windows(0.0, duration, join_episodes(sorted(changes)))
 
 
-def load_scenario(name_or_path: str, extra: Sequence[Path] = ()) -> Scenario:
-    """Read a scenario (by name or path) the way a ROS run of it would see its parameters.
+def load_scenario(name_or_path: str, extra: Sequence[Path] = (),
+                  overrides: Mapping[str, Mapping[str, Any]] | None = None) -> Scenario:
+    """Read a scenario (by name or path) the way a ROS run of it would see its parameters;
+    ``overrides`` (node -> dotted name -> value, e.g. a sweep's run) come after every file and
+    are checked exactly like a file's values.
 
     Raises:
         ParameterError: with a one-line message naming the node and parameter at fault.
     """
     path = scenario_path(name_or_path)
-    values = {schema.node: node_values(schema, path, extra) for schema in SIMULATED_NODES}
+    overrides = overrides or {}
+    unknown = sorted(set(overrides) - {schema.node for schema in SIMULATED_NODES})
+    if unknown:
+        raise ParameterError(f"unknown node {unknown[0]!r} in overrides; expected one of "
+                             + ", ".join(schema.node for schema in SIMULATED_NODES))
+    values = {schema.node: node_values(schema, path, extra, overrides.get(schema.node))
+              for schema in SIMULATED_NODES}
     sim = values[SKID_STEER_SIM.node]
     field = slip_field(sim)
     try:

@@ -1,0 +1,222 @@
+"""Where the runs of a sweep or a tuning study execute, and what each run gives back.
+
+The seam is :func:`run_chunk`: a chunk of ``(run index, Scenario)`` in, one flat metrics row per
+run out. Every backend calls it and nothing else, so a run's row is the same wherever it runs:
+
+``local``
+    in this process (the default);
+``process``
+    a pool of spawned processes on this machine;
+``ray``
+    Ray tasks, one per chunk: on a local instance bound to 127.0.0.1 (no ``--address``), or on
+    the cluster at ``--address`` (docs/sweeps.md).
+
+A row holds ``run``, ``diverged`` (the loop diverged or a value became non-finite),
+``saturated`` (some command sat at a limit), ``failure`` (why it diverged, else "") and the
+metrics of :func:`~..core.evaluation.evaluate_run`, the evaluation ``wmr_evaluate`` and
+``wmr_paper`` use, with the windows from the run's true slip, flattened by :func:`metric_columns`.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..core.evaluation import evaluate_run, run_windows
+from ..core.simulator import Scenario, SimulationResult, simulate
+from ..core.timebase import NS_PER_S
+from ..core.tracker import ControlDivergenceError
+
+BACKENDS = ("local", "process", "ray")
+RunItem = tuple[int, Scenario]
+Row = dict[str, Any]
+IN_FLIGHT_PER_WORKER = 2
+"""Chunks queued per worker: enough to keep it busy, few enough that an interrupt loses little."""
+LOOPBACK = "127.0.0.1"
+
+
+class BackendError(RuntimeError):
+    """A backend that cannot start (Ray missing, an unreachable address); one line."""
+
+
+def run_chunk(chunk: Sequence[RunItem]) -> list[Row]:
+    """The execution seam: each scenario of ``chunk`` run on its own, one row per run, in order."""
+    return [run_row(index, scenario) for index, scenario in chunk]
+
+
+def run_row(index: int, scenario: Scenario) -> Row:
+    """One run's row; a divergence or a non-finite value is flagged in it, never raised."""
+    row: Row = {"run": index, "diverged": False, "saturated": False, "failure": ""}
+    try:
+        with np.errstate(all="ignore"):
+            result = simulate(scenario)
+    except (ControlDivergenceError, ValueError, FloatingPointError, OverflowError) as exc:
+        return {**row, "diverged": True, "failure": str(exc).splitlines()[0]}
+    problem = _non_finite(result)
+    if problem:
+        return {**row, "diverged": True, "failure": problem}
+    series = result.series()
+    evaluation = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
+    row["saturated"] = bool((evaluation.get("saturated_share") or 0.0) > 0.0)
+    row.update(metric_columns(evaluation))
+    return row
+
+
+def _non_finite(result: SimulationResult) -> str:
+    for name, column in result.data.items():
+        bad = np.flatnonzero(~np.isfinite(column))
+        if bad.size:
+            return f"{result.scenario.name}: {name} became non-finite at t={result['t'][bad[0]]:.3f} s"
+    return ""
+
+
+def metric_columns(evaluation: dict[str, Any]) -> dict[str, Any]:
+    """The evaluation's JSON paths flattened with dots, the ``windows`` and the ``tracking`` or
+    ``slip`` level left out (their variable names are distinct): ``after_onset.x_e.rmse``,
+    ``after_onset.s_L.rmse``, ``transient.start``, ``slip_settling.s_L.0.settling_time``,
+    ``chattering_index.left``, ``saturated_share``. ``None`` means "did not settle"."""
+    columns: dict[str, Any] = {}
+    for window, entry in evaluation["windows"].items():
+        columns[f"{window}.start"] = entry["start"]
+        columns[f"{window}.end"] = entry["end"]
+        for group in ("tracking", "slip"):
+            for variable, metrics in entry[group].items():
+                for metric, value in metrics.items():
+                    columns[f"{window}.{variable}.{metric}"] = value
+    for variable, entries in evaluation.get("slip_settling", {}).items():
+        for k, entry in enumerate(entries):
+            for key, value in entry.items():
+                columns[f"slip_settling.{variable}.{k}.{key}"] = value
+    for side, value in (evaluation.get("chattering_index") or {}).items():
+        columns[f"chattering_index.{side}"] = value
+    columns["saturated_share"] = evaluation.get("saturated_share")
+    return columns
+
+
+class Backend(Protocol):
+    workers: int
+
+    def imap(self, chunks: Iterable[list[RunItem]]) -> Iterator[list[Row]]:
+        """The rows of each chunk, as chunks finish (not necessarily in order)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class LocalBackend:
+    workers = 1
+
+    def imap(self, chunks: Iterable[list[RunItem]]) -> Iterator[list[Row]]:
+        for chunk in chunks:
+            yield run_chunk(chunk)
+
+    def close(self) -> None:
+        pass
+
+
+def _ignore_interrupts() -> None:
+    # Ctrl-C reaches the whole process group; the parent decides what an interrupt stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ProcessBackend:
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        # Spawned, not forked, like wmr_paper's pool: a fork copies whatever threads the parent runs.
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_ignore_interrupts)
+
+    def imap(self, chunks: Iterable[list[RunItem]]) -> Iterator[list[Row]]:
+        pending: set[Future[list[Row]]] = set()
+        for chunk in chunks:
+            pending.add(self._pool.submit(run_chunk, chunk))
+            if len(pending) >= self.workers * IN_FLIGHT_PER_WORKER:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                yield from (future.result() for future in done)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            yield from (future.result() for future in done)
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayBackend:
+    """Chunks as Ray tasks. Without an address, a local instance that listens and connects on
+    127.0.0.1 only, without dashboard or usage reporting."""
+
+    def __init__(self, workers: int, address: str | None) -> None:
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        if address is None:
+            # Ray otherwise replaces a loopback node address by the machine's outward IP and
+            # listens on every interface; this switch keeps the whole instance on loopback. It
+            # is read when Ray is imported.
+            os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+        try:
+            import ray
+        except ImportError as exc:
+            raise BackendError("the ray backend needs Ray: pip install .[sweep]") from exc
+        self._ray = ray
+        self._started = not ray.is_initialized()
+        if self._started:
+            options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                       "logging_level": "WARNING"}
+            if address is None:
+                options.update(num_cpus=workers, _node_ip_address=LOOPBACK)
+            try:
+                ray.init(address=address, **options)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise BackendError(f"cannot start or reach Ray at {address or 'a local instance'}: "
+                                   f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from exc
+        if address is None and ray.util.get_node_ip_address() != LOOPBACK:
+            self.close()
+            raise BackendError("the local Ray instance did not bind to 127.0.0.1; was Ray imported before "
+                               "the backend was opened?")
+        self.workers = workers if address is None else max(1, int(ray.cluster_resources().get("CPU", workers)))
+        self._task = ray.remote(run_chunk)
+
+    def imap(self, chunks: Iterable[list[RunItem]]) -> Iterator[list[Row]]:
+        ray = self._ray
+        pending: list[Any] = []
+        for chunk in chunks:
+            pending.append(self._task.remote(chunk))
+            if len(pending) >= self.workers * IN_FLIGHT_PER_WORKER:
+                done, pending = ray.wait(pending, num_returns=1)
+                yield from ray.get(done)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield from ray.get(done)
+
+    def close(self) -> None:
+        if self._started and self._ray.is_initialized():
+            self._ray.shutdown()
+
+
+def open_backend(kind: str, workers: int | None = None, address: str | None = None) -> Backend:
+    """A backend by name; ``workers`` defaults to the CPU count (the cluster's for Ray with an address)."""
+    count = max(1, workers or os.cpu_count() or 1)
+    if kind == "local":
+        return LocalBackend()
+    if kind == "process":
+        return ProcessBackend(count)
+    if kind == "ray":
+        return RayBackend(count, address)
+    raise BackendError(f"unknown backend {kind!r}; expected one of {', '.join(BACKENDS)}")
+
+
+def chunked(items: Iterable[RunItem], size: int) -> Iterator[list[RunItem]]:
+    """``items`` in lists of ``size`` (the last may be shorter), built lazily."""
+    chunk: list[RunItem] = []
+    for item in items:
+        chunk.append(item)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
