@@ -54,6 +54,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_evaluate.py
 	$(BIN)/python benchmarks/bench_control_rate.py
 	$(BIN)/python benchmarks/bench_paths.py
+	$(BIN)/python benchmarks/bench_sweep.py
 
 constraints:
 	rm -rf /tmp/wmr_constraints_venv && $(PYTHON) -m venv /tmp/wmr_constraints_venv

@@ -15,6 +15,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.xml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/robots", glob("config/robots/*.yaml")),
+        (f"share/{PACKAGE}/config/sweeps", glob("config/sweeps/*.yaml")),
         (f"share/{PACKAGE}/config/paths", glob("config/paths/*")),
     ],
     install_requires=["setuptools"],
@@ -26,7 +27,7 @@ setup(
     extras_require={
         "test": ["pytest"],
         # wmr_sweep and wmr_tune; make demo and the nodes do not need them.
-        "sweep": ["optuna==5.1.0", "ray==2.61.0", "pyarrow==26.0.1", "tqdm==4.70.1"],
+        "sweep": ["optuna==5.1.0", "cmaes==0.13.1", "ray==2.61.0", "pyarrow==26.0.1", "tqdm==4.70.1"],
     },
     entry_points={
         "console_scripts": [
