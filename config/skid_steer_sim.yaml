@@ -2,6 +2,7 @@
 # /sim/slip_truth, /clock and /sim/done; reads /wheel_cmd. Every parameter: docs/parameters.md.
 skid_steer_sim:
   ros__parameters:
+    plant: kinematic        # or mujoco: slip from contact friction (physics.*, docs/physics.md)
     robot:
       wheel_radius: 0.05    # m
       track_width: 0.2      # m
@@ -25,6 +26,21 @@ skid_steer_sim:
         lateral: []
         edge_width: 0.05
     noise: {position_std: 0.0, yaw_std: 0.0, speed_std: 0.0, yaw_rate_std: 0.0, encoder_std: 0.0, seed: 0}
+    physics:                # plant: mujoco only
+      robot: paper          # masses, inertias, motors: paper, husky or custom (the values below)
+      body_mass: 2.6        # kg, chassis without wheels
+      body_inertia: [0.01005333, 0.01492833, 0.02220833]   # kg m^2
+      com_height: 0.0       # m above the axles
+      wheel_mass: 0.1       # kg
+      wheel_inertia: 0.000125  # kg m^2 about the axle
+      servo: {gain: 0.2, max_torque: 0.5}   # N m s/rad, N m per wheel
+      floor: {sliding: 0.8, torsional: 0.003, rolling: 0.0006}   # dry concrete
+      disks: {center_x: [], center_y: [], radius: [], sliding: [], torsional: [], rolling: []}
+      rectangles: {center_x: [], center_y: [], half_length: [], half_width: [], yaw: [], sliding: [],
+                   torsional: [], rolling: []}
+      patch_edge_width: 0.05    # m
+      slope: 0.0            # rad
+      slope_direction: 0.0  # rad, downhill heading in odom
     control_period: 0.01    # s (100 Hz)
     duration: 40.0          # s
     max_substep: 0.001      # s

@@ -85,6 +85,29 @@ def test_the_ros_trajectory_equals_the_offline_simulation(two_runs):
     assert np.max(np.abs(y - expected["y"])) < 1e-9
 
 
+def test_the_physics_plant_through_the_nodes_equals_the_offline_simulation(tmp_path):
+    # Three simulated seconds of the MuJoCo oil-patch run: the front wheels reach the oil at 2.4 s.
+    extra = _short(tmp_path, seconds=3.0)
+    completed = _bringup("oil_patch_physics", tmp_path / "physics", extra)
+    assert completed.returncode == 0, completed.stderr + completed.stdout
+    topics = _contents(tmp_path / "physics")
+    expected = simulate(load_scenario("oil_patch_physics", extra=[extra]))
+
+    def by_stamp(messages):
+        return sorted(messages, key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+
+    odom = by_stamp(topics["/odom"])
+    assert len(odom) == len(expected["t"]) == 300
+    assert np.max(np.abs(np.array([m.pose.pose.position.x for m in odom]) - expected["x"])) < 1e-9
+    assert np.max(np.abs(np.array([m.pose.pose.position.y for m in odom]) - expected["y"])) < 1e-9
+    truth = by_stamp(topics["/sim/slip_truth"])
+    assert np.max(np.abs(np.array([m.vector.x for m in truth]) - expected["true_left"])) < 1e-9
+    assert np.max(np.abs(np.array([m.vector.y for m in truth]) - expected["true_right"])) < 1e-9
+    assert np.max(np.abs(np.array([m.vector.z for m in truth]) - np.arctan(expected["true_sigma"]))) < 1e-9
+    # The slip is the friction's: it moves when the wheels meet the oil.
+    assert np.ptp(expected["true_left"][240:]) > 0.05
+
+
 def test_two_runs_give_identical_messages_on_every_topic(two_runs):
     _extra, runs = two_runs
     first, second = (_contents(bag) for _completed, bag in runs)

@@ -12,7 +12,8 @@ from wmr_slip_control.params.schemas import SCHEMAS
 from wmr_slip_control.params.spec import NodeSchema, ParameterError, ParamSpec
 
 SCENARIOS = ("paper_circle", "paper_figure8", "paper_figure8_lateral", "paper_sine",
-             "baseline_no_compensation", "baseline_double_power", "baseline_fuzzy_pid", "oil_patch", "path_following")
+             "baseline_no_compensation", "baseline_double_power", "baseline_fuzzy_pid", "oil_patch", "path_following",
+             "oil_patch_physics")
 
 
 def write(tmp_path, name, text):

@@ -25,7 +25,8 @@ from .geometry import Pose2D
 from .kinematics import BodyTwist, Slip, WheelSpeeds
 from .metrics import FloatArray, Window
 from .observer import ObserverConfig, ObserverInput, ObserverStepError, SlidingModeSlipObserver
-from .plant import PlantConfig, PlantMeasurement, SkidSteerPlant
+from .physics_config import build_plant
+from .plant import PlantConfig, PlantMeasurement
 from .slip import SlipField
 from .timebase import NS_PER_S
 from .tracker import ControlDivergenceError, SlidingModeTracker, TrackerOutput, TrackingError
@@ -129,7 +130,7 @@ def measured_input(measurement: PlantMeasurement) -> ObserverInput:
 def simulate(scenario: Scenario) -> SimulationResult:
     """Run ``scenario`` and return its time series."""
     trajectory = scenario.trajectory.build()
-    plant = SkidSteerPlant(scenario.plant, scenario.slip)
+    plant = build_plant(scenario.plant, scenario.slip)
     observer = SlidingModeSlipObserver(scenario.observer)
     tracker = scenario.controller.build()
     # The reference feedforward (off by default) needs the reference's rates; only the

@@ -1,5 +1,9 @@
 """``skid_steer_sim``: the simulated four-wheel skid-steer base (stands in for the robot).
 
+``plant`` picks the simulation behind it: the kinematic slip model with slip injected by
+``slip.*`` (the default), or the MuJoCo rigid body whose slip comes from the friction of
+``physics.*`` (docs/physics.md); the topics and their meanings are the same.
+
 Publishes ``odom``, ``joint_states``, ``/sim/slip_truth`` (evaluation only), ``/clock`` (when
 it owns simulated time) and ``/sim/done`` at the end of the run. It takes the command the way a
 real base does (``input.kind``): ``wheel_cmd`` (sensor_msgs/JointState, the default),
@@ -48,7 +52,8 @@ from std_msgs.msg import Bool, Empty, Float64MultiArray
 
 from ..core.base_output import WheelOdometry, base_wheel_speeds
 from ..core.kinematics import BodyTwist, WheelSpeeds
-from ..core.plant import PlantMeasurement, SkidSteerPlant
+from ..core.physics_config import build_plant
+from ..core.plant import PlantMeasurement
 from ..core.timebase import seconds_to_ns
 from ..messages import MAX_WHEEL_SPEED, MessageError, checked_side_speeds
 from ..params.schemas import SKID_STEER_SIM, base_geometry, plant_config, slip_field
@@ -75,7 +80,7 @@ class SkidSteerSim(WmrNode):
             raise ParameterError("skid_steer_sim: invalid use_sim_time: the node that publishes /clock "
                                  "must run on the wall clock (set use_sim_time: false)")
         self._runtime = RuntimeParameters(self, SKID_STEER_SIM, values, self._reconfigure)
-        self._plant = SkidSteerPlant(plant_config(values), slip_field(values))
+        self._plant = build_plant(plant_config(values), slip_field(values))
         self._period_ns = seconds_to_ns(values["control_period"])
         self._steps = seconds_to_ns(values["duration"]) // self._period_ns
         joints = values["joints"]
@@ -123,8 +128,8 @@ class SkidSteerSim(WmrNode):
         self._timer = self.create_timer(WATCHDOG_PERIOD, self._wait_for_graph)
         self.get_logger().info(
             f"{self._steps} steps of {values['control_period'] * 1e3:g} ms, "
-            f"{'lockstep' if self._lockstep else 'free-running'}; slip: {len(self._plant.slip_field.schedule.steps)} "
-            f"step(s), {len(self._plant.slip_field.patches)} oil patch(es)")
+            f"{'lockstep' if self._lockstep else 'free-running'}; {values['plant']} plant; slip: "
+            f"{len(self._plant.slip_field.schedule.steps)} step(s), {len(self._plant.slip_field.patches)} oil patch(es)")
 
     def _subscribe_command(self, values: dict) -> str:
         if self._input == "diff_drive":

@@ -24,6 +24,16 @@ from ..core.kinematics import SkidSteerGeometry
 from ..core.limits import WheelCommandLimits
 from ..core.observer import DISCRETISATIONS, ObserverConfig
 from ..core.paths import SpeedLimits
+from ..core.physics_config import (
+    MAX_SLOPE,
+    PRESETS,
+    Friction,
+    FrictionPatch,
+    PhysicsPlantConfig,
+    RobotBody,
+    Terrain,
+    WheelServo,
+)
 from ..core.plant import ActuatorLimits, PlantConfig, SensorNoise
 from ..core.slip import (
     MAX_WHEEL_SLIP,
@@ -694,8 +704,137 @@ def _read_only_except(specs: tuple[ParamSpec, ...], *mutable: str) -> tuple[Para
                  for spec in specs)
 
 
+PLANTS = ("kinematic", "mujoco")
+PHYSICS_ROBOTS = ("custom", *PRESETS)
+_PAPER = PRESETS["paper"]
+_DISK_FIELDS = ("center_x", "center_y", "radius", "sliding", "torsional", "rolling")
+_RECTANGLE_FIELDS = ("center_x", "center_y", "half_length", "half_width", "yaw", "sliding", "torsional", "rolling")
+_CUSTOM_ROBOT = ("physics.body_mass", "physics.body_inertia", "physics.com_height", "physics.wheel_mass",
+                 "physics.wheel_inertia", "physics.servo.gain", "physics.servo.max_torque")
+MAX_MASS = 1.0e4
+"""kg: the heaviest skid-steer vehicle (a tracked loader) is a few tonnes."""
+MAX_TORQUE = 1.0e5
+"""N m at a wheel: far beyond any motor and gearbox of such a vehicle."""
+
+
+def _friction_specs(prefix: str, default: Friction | None, what: str) -> tuple[ParamSpec, ...]:
+    """sliding, torsional, rolling of ``what``: numbers for the floor, lists for patches."""
+    flags: dict[str, Any] = {"list_kind": "float_list"} if default is None else {}
+    return (
+        ParamSpec(f"{prefix}.sliding", [] if default is None else default.sliding,
+                  f"Coulomb coefficient mu of a wheel on {what}.", minimum=0.0, maximum=10.0, **flags),
+        ParamSpec(f"{prefix}.torsional", [] if default is None else default.torsional,
+                  f"Torsional friction of a wheel on {what}: torque about the contact normal per unit normal force.",
+                  "m", minimum=0.0, maximum=1.0, **flags),
+        ParamSpec(f"{prefix}.rolling", [] if default is None else default.rolling,
+                  f"Rolling resistance of a wheel on {what}: torque per unit normal force (C_rr times r).",
+                  "m", minimum=0.0, maximum=1.0, **flags),
+    )
+
+
+def _physics_specs() -> tuple[ParamSpec, ...]:
+    body, servo = _PAPER.body, _PAPER.servo
+    return (
+        ParamSpec("physics.robot", "paper",
+                  "plant mujoco: the robot's masses, inertias and motors, a preset ('paper', 'husky'; robot.* must "
+                  "then be the preset's geometry) or 'custom' (from physics.body_mass to physics.servo.max_torque); "
+                  "docs/physics.md.", choices=PHYSICS_ROBOTS),
+        ParamSpec("physics.body_mass", body.body_mass, "custom: chassis mass without the wheels.", "kg",
+                  minimum=0.0, exclusive_minimum=True, maximum=MAX_MASS),
+        ParamSpec("physics.body_inertia", list(body.body_inertia),
+                  "custom: the chassis' principal moments of inertia (roll, pitch, yaw axes).", "kg m^2",
+                  minimum=0.0, exclusive_minimum=True, maximum=MAX_MASS * MAX_ROBOT_LENGTH ** 2,
+                  list_kind="float_list"),
+        ParamSpec("physics.com_height", body.com_height, "custom: chassis centre of mass above the axle plane.", "m",
+                  minimum=-MAX_ROBOT_LENGTH, maximum=MAX_ROBOT_LENGTH),
+        ParamSpec("physics.wheel_mass", body.wheel_mass, "custom: mass of one wheel.", "kg",
+                  minimum=0.0, exclusive_minimum=True, maximum=MAX_MASS),
+        ParamSpec("physics.wheel_inertia", body.wheel_inertia, "custom: one wheel's moment of inertia about its axle.",
+                  "kg m^2", minimum=0.0, exclusive_minimum=True, maximum=MAX_MASS * MAX_ROBOT_LENGTH ** 2),
+        ParamSpec("physics.servo.gain", servo.gain,
+                  "custom: each wheel's velocity servo, torque = gain (target - wheel speed).", "N m s/rad",
+                  minimum=0.0, exclusive_minimum=True, maximum=MAX_TORQUE),
+        ParamSpec("physics.servo.max_torque", servo.max_torque, "custom: each wheel motor's torque limit.", "N m",
+                  minimum=0.0, exclusive_minimum=True, maximum=MAX_TORQUE),
+        *_friction_specs("physics.floor", Terrain().floor, "the floor (default: dry concrete)"),
+        _position("physics.disks.center_x", [], "Friction disks: centres, x.", list_kind="float_list"),
+        _position("physics.disks.center_y", [], "Friction disks: centres, y.", list_kind="float_list"),
+        ParamSpec("physics.disks.radius", [], "Friction disks: radii.", "m", minimum=MIN_LENGTH, maximum=MAX_POSITION,
+                  list_kind="float_list"),
+        *_friction_specs("physics.disks", None, "each disk"),
+        _position("physics.rectangles.center_x", [], "Friction rectangles: centres, x.", list_kind="float_list"),
+        _position("physics.rectangles.center_y", [], "Friction rectangles: centres, y.", list_kind="float_list"),
+        ParamSpec("physics.rectangles.half_length", [], "Friction rectangles: half length along their own x axis.",
+                  "m", minimum=MIN_LENGTH, maximum=MAX_POSITION, list_kind="float_list"),
+        ParamSpec("physics.rectangles.half_width", [], "Friction rectangles: half width along their own y axis.",
+                  "m", minimum=MIN_LENGTH, maximum=MAX_POSITION, list_kind="float_list"),
+        ParamSpec("physics.rectangles.yaw", [], "Friction rectangles: heading of their x axis in odom.", "rad",
+                  minimum=-MAX_ANGLE, maximum=MAX_ANGLE, list_kind="float_list"),
+        *_friction_specs("physics.rectangles", None, "each rectangle"),
+        ParamSpec("physics.patch_edge_width", 0.05,
+                  "Width of every friction patch's rim, over which its friction blends into the surroundings'.", "m",
+                  minimum=0.0, maximum=2.0 * MAX_POSITION),
+        ParamSpec("physics.slope", 0.0, "Inclination of the floor (plant mujoco; gravity is tilted, odom stays the "
+                  "floor's plane).", "rad", minimum=0.0, maximum=MAX_SLOPE),
+        _angle("physics.slope_direction", 0.0, "The downhill heading in odom."),
+    )
+
+
+def _physics_patches(values: Mapping[str, Any]) -> tuple[FrictionPatch, ...]:
+    edge = values["physics.patch_edge_width"]
+    disks = tuple(FrictionPatch("disk", cx, cy, radius, Friction(mu, torsional, rolling), edge_width=edge)
+                  for cx, cy, radius, mu, torsional, rolling in zip(
+                      *(values["physics.disks." + name] for name in _DISK_FIELDS)))
+    rectangles = tuple(FrictionPatch("rectangle", cx, cy, half_length, Friction(mu, torsional, rolling),
+                                     half_y=half_width, yaw=yaw, edge_width=edge)
+                       for cx, cy, half_length, half_width, yaw, mu, torsional, rolling in zip(
+                           *(values["physics.rectangles." + name] for name in _RECTANGLE_FIELDS)))
+    return disks + rectangles
+
+
+def _close(a: Any, b: Any) -> bool:
+    """Equal to a millionth: a params file may round the preset's values it repeats."""
+    pairs = zip(a, b) if isinstance(a, list) and isinstance(b, list) else [(a, b)]
+    return all(math.isclose(x, y, rel_tol=1e-6) for x, y in pairs)
+
+
+def _check_physics(values: Mapping[str, Any]) -> list[str]:
+    if values["plant"] == "kinematic":
+        terrain = [name for name in ("physics.disks.center_x", "physics.rectangles.center_x") if values[name]]
+        if terrain or values["physics.slope"] > 0.0:
+            return [f"plant: the terrain ({', '.join(terrain) or 'physics.slope'}) needs plant mujoco; the kinematic "
+                    "plant's slip is slip.*"]
+        return []
+    injected = [name for name in ("slip.step_times", "slip.patches.radius") if values[name]]
+    if values["slip.perturbation.amplitude"] > 0.0:
+        injected.append("slip.perturbation.amplitude")
+    if injected:
+        return [f"plant: mujoco takes no injected slip ({', '.join(injected)}): its slip comes from friction "
+                "(physics.*)"]
+    preset = values["physics.robot"]
+    if preset != "custom":
+        set_here = [name for name in _CUSTOM_ROBOT if not _close(values[name], SKID_STEER_SIM_DEFAULTS[name])]
+        if set_here:
+            return [f"{set_here[0]}: is used with physics.robot custom only (physics.robot is {preset})"]
+        geometry = PRESETS[preset].geometry
+        actual = (values["robot.wheel_radius"], values["robot.track_width"], values["robot.wheelbase"])
+        if actual != (geometry.wheel_radius, geometry.track_width, geometry.wheelbase):
+            return [f"physics.robot: preset {preset} has robot.wheel_radius {geometry.wheel_radius:g} m, "
+                    f"robot.track_width {geometry.track_width:g} m, robot.wheelbase {geometry.wheelbase:g} m; set "
+                    "those (or physics.robot: custom)"]
+    try:
+        plant_config(values)
+    except ValueError as exc:
+        return [f"physics: {exc}"]
+    return []
+
+
 # The simulated robot is built once; only the lockstep timeout may change while it runs.
 SKID_STEER_SIM = NodeSchema("skid_steer_sim", _read_only_except((
+    ParamSpec("plant", "kinematic",
+              "The simulated robot: 'kinematic' (the slip model of paper Eq. 5/12 with slip.* injected) or 'mujoco' "
+              "(a MuJoCo rigid body whose slip comes from the friction of physics.*; docs/physics.md).",
+              choices=PLANTS),
     *_robot(with_wheelbase=True),
     *_wheel_limits("Motor speed limit.", "Motor acceleration (torque) limit."),
     _duration("limits.motor_time_constant", 0.0, "First-order lag from command to wheel speed."),
@@ -732,12 +871,14 @@ SKID_STEER_SIM = NodeSchema("skid_steer_sim", _read_only_except((
     ParamSpec("noise.yaw_rate_std", 0.0, "Body yaw rate noise.", "rad/s", minimum=0.0, maximum=MAX_YAW_RATE),
     ParamSpec("noise.encoder_std", 0.0, "Encoder speed noise.", "rad/s", minimum=0.0, maximum=MAX_WHEEL_SPEED),
     ParamSpec("noise.seed", 0, "Seed of the measurement noise.", minimum=0, maximum=MAX_SEED),
+    *_physics_specs(),
     ParamSpec("control_period", 0.01, "Simulated time per step (one command per step in lockstep).", "s",
               minimum=1e-6, maximum=1.0, read_only=True),
     _duration("duration", 40.0, "Simulated run length; the node exits after it.", positive=True, read_only=True),
     _duration("end_on_goal_after", 0.0, "End the run this long (simulated) after goal_reached (std_msgs/Bool) turned "
               "true, if before duration (0: never).", read_only=True),
-    ParamSpec("max_substep", 0.001, "Longest integration sub-step.", "s", minimum=1e-6, maximum=0.1, read_only=True),
+    ParamSpec("max_substep", 0.001, "Longest integration sub-step (plant mujoco: the longest physics time step).",
+              "s", minimum=1e-6, maximum=0.1, read_only=True),
     ParamSpec("lockstep", True, "Advance only when the command for the current step has arrived.", read_only=True),
     _duration("lockstep_timeout", 2.0, "Wall-clock wait for a command before warning and holding the last one.",
               positive=True),
@@ -786,6 +927,11 @@ SKID_STEER_SIM = NodeSchema("skid_steer_sim", _read_only_except((
     CrossCheck("With a perturbation (amplitude > 0), slip.perturbation.end > slip.perturbation.start.",
                _check_perturbation),
     CrossCheck("slip.patches.edge_width is at most twice every patch radius.", _check_patch_rims),
+    _equal_lengths("physics.disks.", _DISK_FIELDS),
+    _equal_lengths("physics.rectangles.", _RECTANGLE_FIELDS),
+    CrossCheck("plant mujoco: no injected slip (slip.*); with a physics.robot preset, robot.* is its geometry and "
+               "the custom physics.* robot values stay at their defaults; the physics configuration is valid. "
+               "plant kinematic: no physics terrain.", _check_physics),
     CrossCheck("duration >= control_period, and control_period is a whole number of nanoseconds.", _check_period),
     CrossCheck(f"Without lockstep, control_period / realtime_factor >= {1.0 / MAX_RATE:g} s.",
                _check_free_running_period),
@@ -804,8 +950,12 @@ def _is_topic_count(item: str) -> bool:
     return bool(topic) and count.isdigit()
 
 
+SKID_STEER_SIM_DEFAULTS = SKID_STEER_SIM.defaults()
+
+
 def plant_config(values: Mapping[str, Any]) -> PlantConfig:
-    return PlantConfig(
+    """The plant ``plant`` names: a :class:`PlantConfig`, or a :class:`PhysicsPlantConfig` for mujoco."""
+    config = PlantConfig(
         geometry=SkidSteerGeometry(values["robot.wheel_radius"], values["robot.track_width"],
                                    values["robot.wheelbase"]),
         limits=ActuatorLimits(values["limits.max_wheel_speed"], values["limits.max_wheel_accel"],
@@ -815,6 +965,20 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         initial_pose=Pose2D(values["initial_pose.x"], values["initial_pose.y"], values["initial_pose.yaw"]),
         max_substep=values["max_substep"],
     )
+    if values["plant"] != "mujoco":
+        return config
+    preset = values["physics.robot"]
+    if preset == "custom":
+        body = RobotBody(values["physics.body_mass"], tuple(values["physics.body_inertia"]),
+                         values["physics.wheel_mass"], values["physics.wheel_inertia"], values["physics.com_height"])
+        servo = WheelServo(values["physics.servo.gain"], values["physics.servo.max_torque"])
+    else:
+        body, servo = PRESETS[preset].body, PRESETS[preset].servo
+    floor = Friction(values["physics.floor.sliding"], values["physics.floor.torsional"],
+                     values["physics.floor.rolling"])
+    terrain = Terrain(floor, _physics_patches(values), values["physics.slope"], values["physics.slope_direction"])
+    return PhysicsPlantConfig(**{f.name: getattr(config, f.name) for f in dataclasses.fields(config)},
+                              body=body, servo=servo, terrain=terrain)
 
 
 def slip_field(values: Mapping[str, Any]) -> SlipField:
