@@ -25,6 +25,8 @@ from wmr_slip_control.core.physics_config import (
 from wmr_slip_control.core.physics_model import mjcf
 from wmr_slip_control.core.plant import ActuatorLimits, PlantConfig, SensorNoise, SkidSteerPlant
 from wmr_slip_control.core.slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, OilPatch, SlipField, SlipSchedule, SlipStep
+from wmr_slip_control.params.schemas import SKID_STEER_SIM, plant_config
+from wmr_slip_control.params.spec import ParameterError
 
 STEP_NS = 10_000_000
 G = 9.81
@@ -244,3 +246,44 @@ def test_the_model_text_is_a_function_of_the_config():
 def test_bad_configurations_and_inputs_are_refused_with_a_clear_message(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+# ------------------------------------------------------------------ parameters
+@pytest.mark.parametrize("overrides, message", [
+    ({"plant": "mujoco", "slip.step_times": [1.0], "slip.step_left": [0.4], "slip.step_right": [0.4],
+      "slip.step_sigma": [0.0]}, "takes no injected slip"),
+    ({"plant": "mujoco", "slip.perturbation.amplitude": 0.05}, "takes no injected slip"),
+    ({"physics.slope": 0.1}, "needs plant mujoco"),
+    ({"plant": "mujoco", "physics.robot": "husky"}, "preset husky has robot.wheel_radius 0.1651 m"),
+    ({"plant": "mujoco", "physics.body_mass": 5.0}, "physics.body_mass: is used with physics.robot custom only"),
+    ({"plant": "mujoco", "physics.robot": "custom", "physics.body_inertia": [1.0, 1.0, 3.0]}, "triangle inequality"),
+    ({"plant": "mujoco", "physics.robot": "custom", "physics.body_inertia": [1.0, 1.0]}, "three principal moments"),
+    ({"plant": "mujoco", "physics.disks.center_x": [1.0]}, "must have equal lengths"),
+    ({"plant": "mujoco", "physics.rectangles.center_x": [0.0], "physics.rectangles.center_y": [0.0],
+      "physics.rectangles.half_length": [0.01], "physics.rectangles.half_width": [1.0], "physics.rectangles.yaw": [0.0],
+      "physics.rectangles.sliding": [0.1], "physics.rectangles.torsional": [0.0], "physics.rectangles.rolling": [0.0]},
+     "edge_width 0.05 m is more than twice"),
+    ({"plant": "rigid"}, "one of kinematic, mujoco"),
+    ({"plant": "mujoco", "physics.slope": 1.2}, "physics.slope"),
+    ({"plant": "mujoco", "physics.floor.sliding": -0.1}, "physics.floor.sliding"),
+])
+def test_physics_parameters_are_checked_with_one_line_naming_them(overrides, message):
+    with pytest.raises(ParameterError, match=message) as caught:
+        SKID_STEER_SIM.resolve(overrides)
+    assert "\n" not in str(caught.value)
+
+
+def test_physics_parameters_make_the_physics_config():
+    husky = PRESETS["husky"]
+    values = SKID_STEER_SIM.resolve({
+        "plant": "mujoco", "physics.robot": "husky", "robot.wheel_radius": husky.geometry.wheel_radius,
+        "robot.track_width": husky.geometry.track_width, "robot.wheelbase": husky.geometry.wheelbase,
+        "physics.disks.center_x": [1.0], "physics.disks.center_y": [2.0], "physics.disks.radius": [0.5],
+        "physics.disks.sliding": [0.15], "physics.disks.torsional": [0.0006], "physics.disks.rolling": [0.0006],
+        "physics.slope": 0.1, "physics.slope_direction": 1.0})
+    config = plant_config(values)
+    assert isinstance(config, PhysicsPlantConfig)
+    assert config.body == husky.body and config.servo == husky.servo and config.geometry == husky.geometry
+    assert config.terrain.patches == (FrictionPatch("disk", 1.0, 2.0, 0.5, SURFACES["oil_on_concrete"]),)
+    assert (config.terrain.slope, config.terrain.slope_direction) == (0.1, 1.0)
+    assert not isinstance(plant_config(SKID_STEER_SIM.resolve({})), PhysicsPlantConfig)
