@@ -89,7 +89,7 @@ def test_two_runs_of_the_path_give_the_same_trajectory(runs):
 
 def test_slip_compensation_cuts_the_post_slip_tracking_error(runs):
     with_compensation, without = runs["first"]["post_slip_rms"], runs["uncompensated"]["post_slip_rms"]
-    # Measured: 8.4 mm with compensation, 41 mm without.
+    # Measured: 9.7 mm with compensation, 43 mm without.
     assert with_compensation < 0.015
     assert without > 3.0 * with_compensation
     assert runs["uncompensated"]["final_error"] > runs["first"]["final_error"]

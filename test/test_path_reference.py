@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from faults import Lockstep
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import Log
@@ -68,9 +68,11 @@ class PathGenerator:
             CONFIG / "reference_generator.yaml", **values)))
         self.logs = harness.listen("/rosout", Log)
         self.lock = Lockstep(harness, [self.node], {"/clock": Clock, "/odom": Odometry, "/path": PathMsg},
-                             {"/reference": Odometry, "/reference/path": PathMsg, "/goal_reached": Bool},
+                             {"/reference": Odometry, "/reference/rates": AccelStamped, "/reference/path": PathMsg,
+                              "/goal_reached": Bool},
                              latched=["/reference/path", "/goal_reached"])
         self.references = self.lock.received["/reference"]
+        self.rates = self.lock.received["/reference/rates"]
         self.paths = self.lock.received["/reference/path"]
         self.goals = self.lock.received["/goal_reached"]
         self.k = -1
@@ -105,9 +107,12 @@ def test_a_robot_that_keeps_up_gets_the_path_in_time_whatever_the_order_of_odome
         gen.step(odom_first=k % 2 == 0)
     stamps = [convert.to_ns(m.header.stamp) for m in gen.references]
     assert stamps == [k * PERIOD_NS for k in range(301)]
-    for stamp, got in zip(stamps, gen.samples()):
-        want = trajectory.sample(stamp / 1e9)
+    assert [convert.to_ns(m.header.stamp) for m in gen.rates] == stamps
+    for stamp, got, rates in zip(stamps, gen.samples(), gen.rates):
+        want, dv, domega = trajectory.sample_with_derivatives(stamp / 1e9)
         assert (got.x, got.y, got.v, got.omega) == pytest.approx((want.x, want.y, want.v, want.omega), abs=1e-9)
+        assert convert.checked_rates(rates) == pytest.approx((dv, domega), abs=1e-9)
+    assert max(abs(convert.checked_rates(m).domega) for m in gen.rates) > 0.1  # the S-curve's turns
     assert [g.data for g in gen.goals] == [False]
     (path,) = gen.paths
     ends = path.poses[0].pose.position, path.poses[-1].pose.position

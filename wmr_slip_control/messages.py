@@ -17,11 +17,15 @@ from .core.geometry import Pose2D, quaternion_to_yaw, unit_quaternion
 from .core.kinematics import BodyTwist, Slip, WheelSpeeds
 from .core.observer import ObserverInput
 from .core.timebase import NS_PER_S
-from .core.trajectories import ReferenceSample
+from .core.trajectories import ReferenceRates, ReferenceSample
 
 MAX_POSITION = 1.0e7
 """m. Beyond any REP-105 frame on Earth (UTM northings reach 1e7 m); a larger coordinate is a
 corrupt message, and squaring it would overflow the maths."""
+MAX_ACCEL = 1.0e3
+"""m/s^2. A reference's dv_r/dt beyond this is a corrupt message, not a trajectory."""
+MAX_YAW_ACCEL = 1.0e3
+"""rad/s^2. Likewise for domega_r/dt."""
 MAX_SIDESLIP = math.pi / 4.0
 """rad. |sigma| = |tan(alpha)| <= 1 is the range the observer estimates and the law is built for."""
 
@@ -117,6 +121,14 @@ def checked_reference(msg: Any) -> ReferenceSample:
     twist = msg.twist.twist
     return ReferenceSample(pose.x, pose.y, pose.yaw, _bounded("twist.linear.x", twist.linear.x, MAX_SPEED),
                            _bounded("twist.angular.z", twist.angular.z, MAX_YAW_RATE))
+
+
+def checked_rates(msg: Any) -> ReferenceRates:
+    """A ``/reference/rates`` ``geometry_msgs/AccelStamped``: ``accel.linear.x`` dv_r/dt within
+    :data:`MAX_ACCEL`, ``accel.angular.z`` domega_r/dt within :data:`MAX_YAW_ACCEL`."""
+    accel = msg.accel
+    return ReferenceRates(_bounded("accel.linear.x (dv_r/dt)", accel.linear.x, MAX_ACCEL),
+                          _bounded("accel.angular.z (domega_r/dt)", accel.angular.z, MAX_YAW_ACCEL))
 
 
 def checked_slip(msg: Any) -> Slip:

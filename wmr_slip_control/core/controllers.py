@@ -26,10 +26,10 @@ class ControllerSpec:
         lateral_gain: the optional lateral feedback k_y (1/m^2; 0 is the paper's law).
         reaching_step_limit: the discrete-time cap kappa on the reaching terms (0 is the
             paper's continuous-time law; see core.tracker.sliding_mode_twist).
-        reference_feedforward: for sliding mode, the offline simulator passes the reference's
-            (dv_r/dt, domega_r/dt) to the tracker, which adds the feedforward that makes the
-            s5 dynamics exact for a varying omega_r (False: the paper's law; ignored for the
-            fuzzy PID; the ROS tracker node does not receive the rates yet).
+        reference_feedforward: for sliding mode, the tracker takes the reference's
+            (dv_r/dt, domega_r/dt) (offline from the trajectory, in ROS from /reference/rates)
+            and adds the feedforward that makes the s5 dynamics exact for a varying omega_r
+            (False: the paper's law; ignored for the fuzzy PID).
         fuzzy: fuzzy PID gains.
         mapping: wheel mapping (geometry, limits, slip compensation on/off).
         sliding_mode_gains: derived, not passed: for sliding mode the tracker gains built from

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from .geometry import Pose2D
 from .paths import PathError, PathPoints, PathTrajectory, ProgressClock, SpeedLimits, anchor, build_path, join_path
 from .timebase import NS_PER_S
-from .trajectories import ReferenceSample
+from .trajectories import ReferenceRates, ReferenceSample
 
 
 @dataclass(frozen=True)
@@ -42,11 +42,18 @@ class PathFollower:
         self._clock: ProgressClock | None = None
         self._stamp_ns: int | None = None
         self._last: ReferenceSample | None = None
+        self._rates = ReferenceRates(0.0, 0.0)
 
     @property
     def last(self) -> ReferenceSample | None:
         """The last reference given out, which a new path continues."""
         return self._last
+
+    @property
+    def rates(self) -> ReferenceRates:
+        """dv_r/dt and domega_r/dt of the path at the last reference's point (like its v_r and
+        omega_r, the path's own while the reference waits for the robot)."""
+        return self._rates
 
     @property
     def ended(self) -> bool:
@@ -87,6 +94,7 @@ class PathFollower:
         self._clock = None
         self._stamp_ns = None
         self._last = None
+        self._rates = ReferenceRates(0.0, 0.0)
 
     def reference(self, stamp_ns: int, robot: tuple[float, float] | None) -> ReferenceSample | None:
         """The reference for ``stamp_ns`` with the robot at ``robot`` (x, y in m), or None
@@ -99,7 +107,9 @@ class PathFollower:
         if robot is not None:
             dt = 0.0 if previous is None else max(stamp_ns - previous, 0) / NS_PER_S
             clock.advance(dt, robot[0], robot[1])
-        self._last = clock.path.sample(clock.time)
+        sample = clock.path.sample_with_derivatives(clock.time)
+        self._last = sample.reference
+        self._rates = ReferenceRates(sample.dv, sample.domega)
         return self._last
 
     def at_goal(self, robot: tuple[float, float] | None) -> bool:

@@ -15,6 +15,10 @@ read or written here, and only here:
     ``/slip_estimate`` and ``/sim/slip_truth``: ``vector.x`` s_L, ``vector.y`` s_R,
     ``vector.z`` alpha (rad, ``sigma = tan(alpha)``). ``/tracker/error``: x_e (m), y_e (m),
     theta_e (rad).
+``geometry_msgs/msg/AccelStamped`` on ``/reference/rates`` (reference generator)
+    ``header`` the stamp and frame of the /reference it goes with; ``accel.linear.x`` dv_r/dt
+    (m/s^2) and ``accel.angular.z`` domega_r/dt (rad/s^2), the rates the tracker's
+    ``reference_feedforward`` takes.
 ``geometry_msgs/msg/TwistStamped`` on ``/tracker/cmd_twist``
     ``twist.linear.x`` v (m/s) and ``twist.angular.z`` omega (rad/s) after saturation.
 ``rosgraph_msgs/msg/Clock`` on ``/clock``: ``clock``.
@@ -30,7 +34,7 @@ import math
 from collections.abc import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 
@@ -40,8 +44,9 @@ from ..core.observer import SlipEstimate
 from ..core.plant import PlantMeasurement
 from ..core.timebase import NS_PER_S
 from ..core.tracker import TrackingError
-from ..core.trajectories import ReferenceSample
+from ..core.trajectories import ReferenceRates, ReferenceSample
 from ..messages import (
+    checked_rates,
     observer_input,
     pose_of,
     reference_of,
@@ -51,8 +56,8 @@ from ..messages import (
 )
 
 __all__ = [
-    "error_vector", "joint_state", "observer_input", "odometry", "pose_of", "reference_odometry",
-    "reference_of", "reference_path", "side_speeds", "slip_of", "slip_vector", "to_ns", "to_time",
+    "checked_rates", "error_vector", "joint_state", "observer_input", "odometry", "pose_of", "reference_odometry",
+    "reference_of", "reference_path", "reference_rates", "side_speeds", "slip_of", "slip_vector", "to_ns", "to_time",
     "twist_stamped", "wheel_command", "wheel_odometry",
 ]
 
@@ -99,6 +104,15 @@ def reference_odometry(sample: ReferenceSample, stamp_ns: int, frame: str) -> Od
     _set_pose(msg, sample.x, sample.y, sample.yaw)
     msg.twist.twist.linear.x = sample.v
     msg.twist.twist.angular.z = sample.omega
+    return msg
+
+
+def reference_rates(rates: ReferenceRates, stamp_ns: int, frame: str) -> AccelStamped:
+    msg = AccelStamped()
+    msg.header.stamp = to_time(stamp_ns)
+    msg.header.frame_id = frame
+    msg.accel.linear.x = rates.dv
+    msg.accel.angular.z = rates.domega
     return msg
 
 

@@ -2,6 +2,9 @@
 
 ``/reference`` (nav_msgs/Odometry, frame ``odom``): the reference pose, ``twist.linear.x`` v_r
 and ``twist.angular.z`` omega_r, stamped with the time it is the reference for.
+``/reference/rates`` (geometry_msgs/AccelStamped, same stamp and frame, published beside each
+/reference): ``accel.linear.x`` dv_r/dt and ``accel.angular.z``
+domega_r/dt, for the tracker's ``reference_feedforward``.
 ``/reference/path`` (nav_msgs/Path, transient-local): ``path.duration`` seconds of the
 reference, for RViz or Foxglove. A path that cannot be built (the trajectory breaks within
 ``path.duration``) is logged once and left out; ``/reference`` goes on regardless.
@@ -76,6 +79,7 @@ from collections import deque
 from pathlib import Path as FilePath
 from typing import Any
 
+from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
@@ -143,6 +147,8 @@ class ReferenceGenerator(WmrNode):
         self._configure(values)
         self._publisher = self.create_publisher(Odometry, "reference", STREAM, qos_overriding_options=OVERRIDABLE)
         self._path_publisher = self.create_publisher(Path, "reference/path", LATCHED)
+        self._rates_publisher = self.create_publisher(AccelStamped, "reference/rates", STREAM,
+                                                      qos_overriding_options=OVERRIDABLE)
         self._sim_time = self.get_parameter("use_sim_time").value
         if values["trajectory.kind"] == "path":
             self._init_path(values)
@@ -316,15 +322,18 @@ class ReferenceGenerator(WmrNode):
             sample = self._path_reference(stamp_ns)
             if sample is None:
                 return
+            rates = self._follower.rates
         else:
             if self._path_due:
                 self._publish_path()
             try:
                 sample = self._trajectory.sample(t)
+                rates = self._trajectory.rates(t)
             except TrajectoryError as exc:
                 self.get_logger().error(f"{exc}; no reference published", throttle_duration_sec=5.0)
                 return
         self._publisher.publish(convert.reference_odometry(sample, stamp_ns, self._frame))
+        self._rates_publisher.publish(convert.reference_rates(rates, stamp_ns, self._frame))
 
     def _publish_path(self) -> None:
         # One attempt per trajectory and origin: a path that breaks once breaks every time.

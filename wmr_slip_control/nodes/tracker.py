@@ -21,10 +21,13 @@ standard ``qos_overrides.*`` parameters.
 
 ``sync: exact`` (lockstep simulation): an odometry message is acted on once the reference and
 (with slip compensation) the estimate of the same stamp have arrived; a newer odometry message
-replaces a pending one. ``sync: latest`` (a robot): each odometry message is acted on at once,
+replaces a pending one; with ``reference_feedforward`` it waits for the reference's rates
+(``reference/rates``) of its stamp too. ``sync: latest`` (a robot): each odometry message is acted on at once,
 with the reference interpolated at its stamp plus the latency compensation (the odometry's age
 up to ``latency.max_compensation``, by which its pose is predicted forward, core.latency) and
-the newest estimate.
+the newest estimate; with ``reference_feedforward`` the rates at that same instant,
+interpolated or held like the reference. Without the option ``reference/rates`` is not
+subscribed to.
 
 Commands (the acceleration limit is never bypassed):
 
@@ -59,12 +62,13 @@ than 1 s ahead of the node clock is dropped with a throttled warning per topic (
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import OrderedDict, deque
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import AccelStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
@@ -80,8 +84,8 @@ from ..core.reference_buffer import ReferenceBuffer
 from ..core.stamps import StampKind, StampSequence
 from ..core.timebase import NS_PER_S, seconds_to_ns
 from ..core.tracker import STOPPED, ControlDivergenceError
-from ..core.trajectories import ReferenceSample
-from ..messages import MessageError, checked_pose, checked_reference, checked_slip, checked_twist
+from ..core.trajectories import ReferenceRates, ReferenceSample
+from ..messages import MessageError, checked_pose, checked_rates, checked_reference, checked_slip, checked_twist
 from ..params.schemas import TRACKER, base_geometry, controller_spec, twist_limits
 from ..params.spec import ParameterError
 from . import convert
@@ -116,6 +120,49 @@ class _Stamped(OrderedDict):
             self.popitem(last=False)
 
 
+class _Rates:
+    """The reference's rates by stamp, looked up like :class:`~.core.reference_buffer.ReferenceBuffer`
+    looks up references: exactly, or interpolated between the two around a stamp and held up to
+    ``max_hold_ns`` after the newest (the rates are linear in time between two references as
+    closely as v_r and omega_r are)."""
+
+    def __init__(self, max_hold_ns: int) -> None:
+        self.max_hold_ns = max_hold_ns
+        self._stamps: list[int] = []
+        self._rates: list[ReferenceRates] = []
+
+    def clear(self) -> None:
+        self._stamps.clear()
+        self._rates.clear()
+
+    def put(self, stamp_ns: int, rates: ReferenceRates) -> None:
+        i = bisect.bisect_left(self._stamps, stamp_ns)
+        if i < len(self._stamps) and self._stamps[i] == stamp_ns:
+            self._rates[i] = rates
+            return
+        self._stamps.insert(i, stamp_ns)
+        self._rates.insert(i, rates)
+        if len(self._stamps) > INPUT_BUFFER:
+            del self._stamps[0], self._rates[0]
+
+    def exact(self, stamp_ns: int) -> ReferenceRates | None:
+        i = bisect.bisect_left(self._stamps, stamp_ns)
+        return self._rates[i] if i < len(self._stamps) and self._stamps[i] == stamp_ns else None
+
+    def at(self, stamp_ns: int) -> ReferenceRates | None:
+        stamps = self._stamps
+        i = bisect.bisect_left(stamps, stamp_ns)
+        if i < len(stamps) and stamps[i] == stamp_ns:
+            return self._rates[i]
+        if i == len(stamps):
+            return self._rates[-1] if stamps and stamp_ns - stamps[-1] <= self.max_hold_ns else None
+        if i == 0:
+            return None
+        fraction = (stamp_ns - stamps[i - 1]) / (stamps[i] - stamps[i - 1])
+        a, b = self._rates[i - 1], self._rates[i]
+        return ReferenceRates(a.dv + fraction * (b.dv - a.dv), a.domega + fraction * (b.domega - a.domega))
+
+
 class TrackerNode(ManagedNode):
     def __init__(self, **node_options: Any) -> None:
         super().__init__("tracker", **node_options)
@@ -138,6 +185,7 @@ class TrackerNode(ManagedNode):
         self._odom_guard = InputGuard(self, "odom")
         self._reference_guard = InputGuard(self, "reference")
         self._estimate_guard = InputGuard(self, "slip_estimate")
+        self._rates_guard: InputGuard | None = None
         self._command_pub = self._command_publisher()
         self._error_pub = self.create_lifecycle_publisher(Vector3Stamped, "~/error", STREAM,
                                                           qos_overriding_options=OVERRIDABLE)
@@ -166,16 +214,19 @@ class TrackerNode(ManagedNode):
         self._gate = EnableGate(values["require_enable"])
         self._sequence = StampSequence(UNTIMED_MAX_INTERVAL_NS)
         self._references = ReferenceBuffer(INPUT_BUFFER, UNTIMED_MAX_INTERVAL_NS)
+        self._rates = _Rates(UNTIMED_MAX_INTERVAL_NS)
         self._configure(values)
         self._tracker: Tracker = self._build(values)
         self._forget_inputs()
 
     def _forget_inputs(self) -> None:
         self._references.clear()
+        self._rates.clear()
         self._estimates = _Stamped()
         self._pending: tuple[int, Pose2D, BodyTwist, float] | None = None
         self._odom_seen_at: int | None = None
         self._reference_seen_at: int | None = None
+        self._rates_seen_at: int | None = None
         self._estimate_seen_at: int | None = None
         self._reference_frame_problem: str | None = None
         self._compensating = True
@@ -221,9 +272,16 @@ class TrackerNode(ManagedNode):
         self._estimate_timeout = seconds_to_ns(values["slip_estimate_timeout"])
         self._max_compensation = values["latency.max_compensation"]
         self._goal_tolerance = values["goal_tolerance"]
+        # Only the sliding-mode law takes the rates (core.controllers.ControllerSpec).
+        self._feedforward = values["reference_feedforward"] and values["controller"] == "sliding_mode"
+        if self._feedforward and self._rates_guard is None:
+            self._rates_guard = InputGuard(self, "reference/rates")
+            self.create_subscription(AccelStamped, "reference/rates", self._on_rates, STREAM,
+                                     qos_overriding_options=OVERRIDABLE)
         self._sequence.max_interval_ns = self._odom_timeout if self._odom_timeout > 0 else UNTIMED_MAX_INTERVAL_NS
         self._references.max_hold_ns = (self._reference_timeout if self._reference_timeout > 0
                                         else UNTIMED_MAX_INTERVAL_NS)
+        self._rates.max_hold_ns = self._references.max_hold_ns
 
     def _reconfigure(self, values: dict) -> None:
         if self.lifecycle_state == "unconfigured":
@@ -275,6 +333,16 @@ class TrackerNode(ManagedNode):
                                          if frame and frame != self._odom_frame else None)
         self._references.put(stamp, sample)
         self._reference_seen_at = self._now()
+        self._try_pending()
+
+    def _on_rates(self, msg: AccelStamped) -> None:
+        assert self._rates_guard is not None
+        admitted = self._admit(self._rates_guard, msg, checked_rates)
+        if admitted is None:
+            return
+        stamp, rates = admitted
+        self._rates.put(stamp, rates)
+        self._rates_seen_at = self._now()
         self._try_pending()
 
     def _on_estimate(self, msg: Vector3Stamped) -> None:
@@ -339,18 +407,26 @@ class TrackerNode(ManagedNode):
         stamp, pose, _twist, _lateral = self._pending
         reference = self._references.exact(stamp)
         estimate = self._estimates.get(stamp) if self._compensation else None
-        if reference is None or (self._compensation and estimate is None):
+        rates = self._rates.exact(stamp) if self._feedforward else None
+        if reference is None or (self._compensation and estimate is None) or (self._feedforward and rates is None):
             return
         self._pending = None
-        self._act(stamp, pose, reference, estimate)
+        self._act(stamp, pose, reference, estimate, rates)
 
     def _act_latest(self, stamp: int, pose: Pose2D, twist: BodyTwist, lateral: float) -> None:
         now = self._now()
         horizon = compensation_horizon((now - stamp) / NS_PER_S, self._max_compensation)
-        reference = self._references.at(stamp + round(horizon * NS_PER_S))
+        at = stamp + round(horizon * NS_PER_S)
+        reference = self._references.at(at)
         if reference is None or _stale(now, self._reference_seen_at, self._reference_timeout):
             self._stop(stamp, "no fresh reference")
             return
+        rates = None
+        if self._feedforward:
+            rates = self._rates.at(at)
+            if rates is None or _stale(now, self._rates_seen_at, self._reference_timeout):
+                self._stop(stamp, "no fresh reference/rates")
+                return
         estimate = None
         if self._compensation:
             fresh = bool(self._estimates) and not _stale(now, self._estimate_seen_at, self._estimate_timeout)
@@ -362,10 +438,11 @@ class TrackerNode(ManagedNode):
                     self.get_logger().warn("no fresh slip_estimate: slip compensation off until one arrives")
             if fresh:
                 estimate = next(reversed(self._estimates.values()))
-        self._act(stamp, predicted_pose(pose, twist.v, lateral, twist.omega, horizon), reference, estimate)
+        self._act(stamp, predicted_pose(pose, twist.v, lateral, twist.omega, horizon), reference, estimate, rates)
 
     # ----------------------------------------------------------------- control
-    def _act(self, stamp: int, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None) -> None:
+    def _act(self, stamp: int, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None,
+             rates: ReferenceRates | None) -> None:
         step = self._sequence.next(stamp)
         if not step.kind.acted_on:
             self._odom_guard.drop(f"stamp {stamp / NS_PER_S:.9f} s is {step.kind.value} "
@@ -393,7 +470,9 @@ class TrackerNode(ManagedNode):
             self._restart()
             return
         try:
-            out = self._tracker.update(pose, reference, estimate, step.dt)
+            # Rates come only with the feedforward, which only the sliding-mode tracker has.
+            out = (self._tracker.update(pose, reference, estimate, step.dt) if rates is None
+                   else self._tracker.update(pose, reference, estimate, step.dt, rates))
         except ControlDivergenceError as exc:
             self.get_logger().error(f"{exc}: commanding zero wheel speed", throttle_duration_sec=1.0)
             self._stopped_reason = "control law diverged"
@@ -484,7 +563,8 @@ class TrackerNode(ManagedNode):
         values = [("state", state.value), ("stop reason", self._stopped_reason or "none"),
                   ("output", self._kind),
                   ("slip compensation", "on" if self._compensation and self._compensating else "off"),
-                  *input_values([self._odom_guard, self._reference_guard, self._estimate_guard])]
+                  *input_values([self._odom_guard, self._reference_guard, self._estimate_guard,
+                                 *([self._rates_guard] if self._rates_guard is not None else [])])]
         if estimate is not None:
             plausible = max(abs(estimate.left), abs(estimate.right)) < IMPLAUSIBLE_SLIP
             values += [("estimate s_L", f"{estimate.left:.3f}"), ("estimate s_R", f"{estimate.right:.3f}"),

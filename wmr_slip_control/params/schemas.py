@@ -550,8 +550,9 @@ TRACKER = NodeSchema("tracker", (
               "on a robot).", minimum=0.0, maximum=1.0),
     ParamSpec("reference_feedforward", False,
               "Extension, not in the paper: adds -n2 (domega_r/dt) y_e / (n1 (1 + sigma^2)) to v, which makes the "
-              "s5 dynamics exact when omega_r varies (false: the paper's law); used by the offline simulator only, "
-              "since /reference carries no rates yet."),
+              "s5 dynamics exact when omega_r varies (false: the paper's law). The rates come from reference/rates "
+              "(geometry_msgs/AccelStamped, same stamps as the reference); without fresh ones the tracker commands "
+              "zero."),
     _duration("latency.max_compensation", 0.1,
               "Odometry is predicted forward by its age (now - stamp), up to this long, and the reference "
               "taken at the same instant (0 disables)."),
