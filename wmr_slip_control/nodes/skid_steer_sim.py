@@ -129,7 +129,8 @@ class SkidSteerSim(WmrNode):
         self.get_logger().info(
             f"{self._steps} steps of {values['control_period'] * 1e3:g} ms, "
             f"{'lockstep' if self._lockstep else 'free-running'}; {values['plant']} plant; slip: "
-            f"{len(self._plant.slip_field.schedule.steps)} step(s), {len(self._plant.slip_field.patches)} oil patch(es)")
+            f"{len(self._plant.slip_field.schedule.steps)} step(s), "
+            f"{len(self._plant.slip_field.patches)} oil patch(es)")
 
     def _subscribe_command(self, values: dict) -> str:
         if self._input == "diff_drive":
