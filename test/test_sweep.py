@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 from pathlib import Path
@@ -90,6 +91,9 @@ def test_grid_axes_cross_the_draws_and_every_grid_point_shares_them(tmp_path):
         key = (values["tracker.slip_compensation"], values["tracker.reaching_law"])
         points.setdefault(key, []).append((values["skid_steer_sim.initial_pose.yaw"], values["tracker.gains.n1"]))
     assert len(points) == 6
+    first_of_each_point = [spec.run_parameters(4 * g) for g in range(6)]
+    assert [tuple(v[a.path] for a in spec.grid_axes) for v in first_of_each_point] == list(
+        itertools.product(*(a.args for a in spec.grid_axes)))
     draws = list(points.values())
     assert all(d == draws[0] for d in draws) and len(set(draws[0])) == 4
     assert all(1.0 <= yaw <= 3.0 and 5.0 <= n1 <= 30.0 for yaw, n1 in draws[0])

@@ -80,7 +80,7 @@ class Progress:
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, initial=done, unit=label[:-1] if label.endswith("s") else label,
-                             file=stream, dynamic_ncols=True)
+                             file=stream)
 
     def update(self, count: int) -> None:
         self.done += count

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -96,19 +95,27 @@ class SweepSpec:
         return tuple(a for a in self.axes if not a.is_grid)
 
     @property
-    def grid_points(self) -> list[tuple[Any, ...]]:
-        return list(itertools.product(*(a.args for a in self.grid_axes)))
+    def grid_size(self) -> int:
+        return math.prod(len(a.args) for a in self.grid_axes)
 
     @property
     def total(self) -> int:
-        return len(self.grid_points) * self.runs
+        return self.grid_size * self.runs
+
+    def grid_point(self, index: int) -> dict[str, Any]:
+        """Grid axis path -> value at grid point ``index``; the last axis varies fastest, as in
+        :func:`itertools.product`."""
+        point = {}
+        for axis in reversed(self.grid_axes):
+            index, digit = divmod(index, len(axis.args))
+            point[axis.path] = axis.args[digit]
+        return point
 
     def run_parameters(self, run: int) -> dict[str, Any]:
         """Swept path -> value of run ``run`` (as written: a scalar even for a list parameter)."""
         if not 0 <= run < self.total:
             raise SpecError(f"run {run} does not exist; this sweep has runs 0..{self.total - 1}")
-        point = self.grid_points[run // self.runs]
-        values = dict(zip((a.path for a in self.grid_axes), point))
+        values = self.grid_point(run // self.runs)
         values.update({a.path: self.draws[a.path][run % self.runs] for a in self.random_axes})
         return {a.path: values[a.path] for a in self.axes}
 
