@@ -40,9 +40,10 @@ params-doc: setup
 
 # The reference recordings in bags/ (see bags/README.md).
 bags: setup
-	for scenario in paper_circle paper_figure8 paper_sine oil_patch; do \
+	for scenario in paper_circle paper_figure8 paper_sine oil_patch oil_patch_physics; do \
 	  extra="--params-file bags/record.yaml"; \
-	  case $$scenario in paper_*) extra="$$extra --params-file bags/record_paper.yaml";; esac; \
+	  case $$scenario in paper_*) extra="$$extra --params-file bags/record_paper.yaml";; \
+	    *_physics) extra="--params-file bags/record_physics.yaml";; esac; \
 	  rm -rf bags/$$scenario && \
 	  $(BIN)/wmr_bringup $$scenario --output bags/$$scenario $$extra --quiet || exit 1; \
 	done
