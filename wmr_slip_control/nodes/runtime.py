@@ -4,6 +4,10 @@ A parameter problem ends the process with one line on stderr and exit code 2; Ct
 and SIGTERM end it cleanly with 0 at any moment after :func:`run` has started; a node that
 finishes on its own (the plant at the end of its run, the recorder after the stop topic)
 completes :attr:`WmrNode.done` with its exit code.
+
+:func:`run_container` is the same for several nodes in one process and one executor, as a
+component container holds them (``wmr_bringup --single-process``); there a stop signal is a
+request that the caller acts on (:attr:`Container.stop_requested`).
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from typing import Any
@@ -78,7 +83,7 @@ class _StopSignals:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._node: WmrNode | None = None
+        self._on_stop: Callable[[], None] | None = None
         self._requested = False
         self._read_fd, write_fd = os.pipe()
         os.set_blocking(write_fd, False)
@@ -89,13 +94,14 @@ class _StopSignals:
         self._requested = bool(launcher.STOPPED_EARLY)
         threading.Thread(target=self._watch, name="stop-signals", daemon=True).start()
 
-    def attach(self, node: WmrNode) -> None:
-        """Finish ``node`` on a stop signal, at once if one has already arrived."""
+    def attach(self, on_stop: Callable[[], None]) -> None:
+        """Call ``on_stop`` (from the watcher's thread) on a stop signal, at once if one has
+        already arrived."""
         with self._lock:
-            self._node = node
+            self._on_stop = on_stop
             requested = self._requested
         if requested:
-            node.finish(0)
+            on_stop()
 
     def ignore(self) -> None:
         """From now on the process only exits with run's code, which a late signal must not turn
@@ -108,9 +114,9 @@ class _StopSignals:
         while os.read(self._read_fd, 64):
             with self._lock:
                 self._requested = True
-                node = self._node
-            if node is not None:
-                node.finish(0)
+                on_stop = self._on_stop
+            if on_stop is not None:
+                on_stop()
 
 
 def run(factory: Callable[[], WmrNode], args: Sequence[str] | None = None) -> int:
@@ -142,13 +148,120 @@ def _run(factory: Callable[[], WmrNode], args: Sequence[str] | None, stop: _Stop
             executor = _executor()
             cleanup.callback(executor.shutdown)
             executor.add_node(node)
-            stop.attach(node)
+            stop.attach(lambda: node.finish(0))
             while not node.done.done():
                 executor.spin_until_future_complete(node.done, timeout_sec=SPIN_SLICE)
             return int(node.done.result())
     except ParameterError as exc:
         print(f"[ERROR] {exc}", file=sys.stderr)
         return 2
+
+
+class Container:
+    """Nodes in one process, one context and one executor, as a component container holds them.
+
+    Each node is created with its own ``cli_args`` (``--ros-args --params-file ...``), so it
+    resolves exactly the parameters it would get as a process of its own. A node that has
+    finished leaves the executor, as if its process had ended.
+
+    The events executor's spin calls do not return at their timeout while callbacks keep it
+    busy, as in lockstep, so every change the loop waits for (a node finishing, a stop
+    request, a deadline) completes a wake-up future that the executor spins on.
+    """
+
+    def __init__(self) -> None:
+        self.nodes: dict[str, WmrNode] = {}
+        self.executor = _executor()
+        self._stop = threading.Event()
+        self._wake_lock = threading.Lock()
+        self._wake: Future = Future()
+
+    @property
+    def stop_requested(self) -> bool:
+        """Whether a stop signal has arrived."""
+        return self._stop.is_set()
+
+    def request_stop(self) -> None:
+        """Called from the signal watcher's thread."""
+        self._stop.set()
+        self._wake_up()
+
+    def _wake_up(self, *_ignored: object) -> None:
+        with self._wake_lock:
+            if not self._wake.done():
+                self._wake.set_result(None)
+
+    def add(self, factory: Callable[..., WmrNode], cli_args: Sequence[str]) -> WmrNode:
+        """Create a node (a ParameterError propagates) and let the executor dispatch its callbacks."""
+        node = factory(cli_args=list(cli_args))
+        self.nodes[node.get_name()] = node
+        node.done.add_done_callback(self._wake_up)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, stoppable: bool = True) -> bool:
+        """Dispatch callbacks until ``done()`` (checked whenever a node finishes), ``timeout`` s,
+        or (if ``stoppable``) a stop request; returns ``done()``."""
+        deadline = time.monotonic() + timeout
+        alarm = threading.Timer(timeout, self._wake_up)
+        alarm.daemon = True
+        alarm.start()
+        try:
+            while True:
+                with self._wake_lock:
+                    if self._wake.done():
+                        self._wake = Future()
+                    wake = self._wake
+                for node in self.nodes.values():
+                    if node.done.done() and node in self.executor.get_nodes():
+                        self.executor.remove_node(node)
+                remaining = deadline - time.monotonic()
+                if done() or (stoppable and self.stop_requested) or remaining <= 0:
+                    return done()
+                self.executor.spin_until_future_complete(wake, timeout_sec=remaining)
+        finally:
+            alarm.cancel()
+
+    def stop(self, name: str, grace: float) -> None:
+        """Finish node ``name`` with exit code 0 the way a stop signal would, give it up to
+        ``grace`` s to complete (the recorder finishes its bag in a callback), and remove it."""
+        node = self.nodes[name]
+        node.finish(0)
+        self.spin_until(node.done.done, grace, stoppable=False)
+        if node in self.executor.get_nodes():
+            self.executor.remove_node(node)
+
+    def exit_codes(self) -> dict[str, int | None]:
+        """Each node's exit code; None for one that has not finished."""
+        return {name: int(node.done.result()) if node.done.done() else None for name, node in self.nodes.items()}
+
+    def close(self) -> None:
+        """Stop dispatching, then release and destroy the nodes, the first created last."""
+        self.executor.shutdown()
+        for node in reversed(list(self.nodes.values())):
+            try:
+                node.close()
+            finally:
+                node.destroy_node()
+
+
+def run_container(body: Callable[[Container], int]) -> int:
+    """Run ``body`` with a :class:`Container` in a fresh rclpy context and return its exit code;
+    a ParameterError from any node ends it with one line and exit code 2."""
+    stop = _StopSignals()
+    try:
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        with ExitStack() as cleanup:
+            cleanup.callback(rclpy.try_shutdown)
+            container = Container()
+            cleanup.callback(container.close)
+            stop.attach(container.request_stop)
+            return body(container)
+    except ParameterError as exc:
+        print(f"[ERROR] {exc}", file=sys.stderr)
+        return 2
+    finally:
+        stop.ignore()
 
 
 def main_for(factory: Callable[[], WmrNode]) -> Callable[[], None]:

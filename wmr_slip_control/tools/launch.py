@@ -66,14 +66,20 @@ def find_executable(name: str) -> Path:
     raise LaunchError(f"executable {name!r} not found (is {PACKAGE} installed in this environment?)")
 
 
+def ros_arguments(params_files: Sequence[Path], params: dict[str, str] | None = None) -> list[str]:
+    """``--ros-args --params-file ... [-p name:=value ...]``: a node's command line, or the
+    ``cli_args`` of a node created in-process."""
+    arguments = ["--ros-args"]
+    for path in params_files:
+        arguments += ["--params-file", str(path)]
+    for key, value in (params or {}).items():
+        arguments += ["-p", f"{key}:={value}"]
+    return arguments
+
+
 def node_command(name: str, params_files: Sequence[Path], params: dict[str, str] | None = None) -> list[str]:
     """``<exe> --ros-args --params-file ... [-p name:=value ...]``."""
-    command = [str(find_executable(name)), "--ros-args"]
-    for path in params_files:
-        command += ["--params-file", str(path)]
-    for key, value in (params or {}).items():
-        command += ["-p", f"{key}:={value}"]
-    return command
+    return [str(find_executable(name)), *ros_arguments(params_files, params)]
 
 
 @dataclass
@@ -83,6 +89,7 @@ class Child:
     name: str
     process: subprocess.Popen
     lines: list[str] = field(default_factory=list)
+    pump: threading.Thread | None = None
 
     @property
     def returncode(self) -> int | None:
@@ -115,7 +122,8 @@ def start(name: str, command: list[str], env: dict[str, str], sink: IO[str] | No
                 sink.write(f"[{name}] {line}")
                 sink.flush()
 
-    threading.Thread(target=pump, name=f"output-{name}", daemon=True).start()
+    child.pump = threading.Thread(target=pump, name=f"output-{name}", daemon=True)
+    child.pump.start()
     return child
 
 
