@@ -55,6 +55,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_evaluate.py
 	$(BIN)/python benchmarks/bench_control_rate.py
 	$(BIN)/python benchmarks/bench_paths.py
+	$(BIN)/python benchmarks/bench_physics.py
 	$(BIN)/python benchmarks/bench_sweep.py
 
 constraints:

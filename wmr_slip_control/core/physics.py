@@ -109,6 +109,8 @@ class PhysicsPlant:
         self._yaw = config.initial_pose.yaw
         self._set_friction()
         mujoco.mj_forward(model, self.data)
+        # The state as Python floats, read once per control step (numpy element access costs more).
+        self._qpos: list[float] = self.data.qpos.tolist()
         self._angles = self._wheel_angles()
         self._last = self._measure(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0))
 
@@ -120,8 +122,7 @@ class PhysicsPlant:
     @property
     def true_pose(self) -> Pose2D:
         """Noise-free pose of base_link, for evaluation."""
-        qpos = self.data.qpos
-        return Pose2D(float(qpos[0]), float(qpos[1]), self._yaw)
+        return Pose2D(self._qpos[0], self._qpos[1], self._yaw)
 
     def step(self, command: WheelSpeeds, dt_ns: int) -> PlantMeasurement:
         """Hold ``command`` (rad/s per side) for ``dt_ns`` nanoseconds and measure.
@@ -141,7 +142,7 @@ class PhysicsPlant:
         h = dt / count
         model, data = self.model, self.data
         model.opt.timestep = h
-        x0, y0 = float(data.qpos[0]), float(data.qpos[1])
+        x0, y0 = self._qpos[0], self._qpos[1]
         yaw0 = self._yaw
         ctrl = data.ctrl
         if self._ideal_wheels:
@@ -166,12 +167,13 @@ class PhysicsPlant:
                 mujoco.mj_step(model, data)
             self._target_left, self._target_right = left.speed(dt), right.speed(dt)
         self.time_ns += dt_ns
+        self._qpos = qpos = data.qpos.tolist()
         self._update_yaw()
         angles = self._wheel_angles()
         wheel_rates = tuple((a - b) / dt for a, b in zip(angles, self._angles))
         self._angles = angles
-        dx = float(data.qpos[0]) - x0
-        dy = float(data.qpos[1]) - y0
+        dx = qpos[0] - x0
+        dy = qpos[1] - y0
         middle_yaw = 0.5 * (yaw0 + self._yaw)
         c, s = math.cos(middle_yaw), math.sin(middle_yaw)
         self._last = self._measure((c * dx + s * dy) / dt, (c * dy - s * dx) / dt, (self._yaw - yaw0) / dt,
@@ -179,14 +181,13 @@ class PhysicsPlant:
         return self._last
 
     def _wheel_angles(self) -> tuple[float, ...]:
-        qpos = self.data.qpos
-        return tuple(float(qpos[i]) for i in self._wheel_qpos)
+        qpos = self._qpos
+        return tuple(qpos[i] for i in self._wheel_qpos)
 
     def _update_yaw(self) -> None:
         """Heading kept continuous (unwrapped), as the kinematic plant's."""
-        q = self.data.qpos
-        yaw = quaternion_to_yaw(float(q[4]), float(q[5]), float(q[6]), float(q[3]))
-        self._yaw += wrap_angle(yaw - self._yaw)
+        q = self._qpos
+        self._yaw += wrap_angle(quaternion_to_yaw(q[4], q[5], q[6], q[3]) - self._yaw)
 
     def _set_friction(self) -> None:
         """Write the terrain's friction under each wheel into its contact pair (only on a change)."""
@@ -219,8 +220,7 @@ class PhysicsPlant:
         )
         encoder_left = 0.5 * (wheel_rates[0] + wheel_rates[1])
         encoder_right = 0.5 * (wheel_rates[2] + wheel_rates[3])
-        qpos = self.data.qpos
-        x, y, yaw = float(qpos[0]), float(qpos[1]), self._yaw
+        x, y, yaw = self._qpos[0], self._qpos[1], self._yaw
         noise = self.config.noise
         if noise.enabled:
             # The kinematic plant's draw order, so that a seed means the same noise on both plants.
