@@ -188,6 +188,8 @@ def test_the_tables_hold_a_row_per_run_with_parameter_and_metric_columns(tmp_pat
     assert str(table.schema.field("after_onset.x_e.rmse").type) == "double"
     summary = (out / "summary.md").read_text()
     assert "runs: 4 of 4" in summary and "Worst runs by after_onset.x_e.rmse" in summary
+    assert "| tracker.slip_compensation | diverged | after_onset.x_e.rmse |" in summary
+    assert "| True | 0/2 |" in summary and "| False | 0/2 |" in summary
     assert (out / "figures" / "distributions.png").is_file() and (out / "figures" / "worst_cases.png").is_file()
 
 

@@ -109,6 +109,22 @@ def summary_lines(spec: SweepSpec, rows: Sequence[Row], columns: Sequence[str], 
             else:
                 lines.append(f"| {name} | n/s | n/s | n/s | n/s | 0 |")
         lines += ["", "n/s: no run settled (adjust times) or no run has the window."]
+    if spec.grid_axes and present:
+        shown = list(dict.fromkeys([*([metric] if metric else []), *present[:4], "saturated_share"]))
+        shown = [m for m in shown if m in columns]
+        lines += ["", "## Per grid point (mean over its draws)", "",
+                  "| " + " | ".join(a.path for a in spec.grid_axes) + " | diverged | " + " | ".join(shown) + " |",
+                  "|---" * (len(spec.grid_axes) + 1 + len(shown)) + "|"]
+        for index in range(spec.grid_size):
+            point = {path: _cell(value) for path, value in spec.grid_point(index).items()}
+            members = [r for r in rows if all(r.get(path) == value for path, value in point.items())]
+            ok = [r for r in members if not r.get("diverged")]
+            means = []
+            for name in shown:
+                finite = [v for v in (_number(r.get(name)) for r in ok) if math.isfinite(v)]
+                means.append(f"{np.mean(finite):.4g}" if finite else "n/s")
+            lines.append("| " + " | ".join(str(v) for v in spec.grid_point(index).values()) + f" | "
+                         f"{len(members) - len(ok)}/{len(members)} | " + " | ".join(means) + " |")
     if metric is not None:
         worst = [r for r in rows if r.get("diverged")] + sorted(
             (r for r in rows if not r.get("diverged") and math.isfinite(_number(r.get(metric)))),
@@ -166,11 +182,14 @@ def write_figures(spec: SweepSpec, rows: Sequence[Row], metric: str | None, dire
                 ax.set_title(name, fontsize=8)
             fig.suptitle(f"{spec.base.stem}: distributions over {len(rows)} runs")
             written.append(_save(fig, directory / "distributions.png"))
-        fig, axes = plt.subplots(1, len(spec.random_axes), figsize=(4 * len(spec.random_axes), 3.5), squeeze=False)
+        fig, axes = plt.subplots(1, len(spec.random_axes), figsize=(max(6.0, 4.0 * len(spec.random_axes)), 3.8),
+                                 squeeze=False)
         ok = [r for r in rows if not r.get("diverged") and math.isfinite(_number(r.get(metric)))]
         worst = sorted(ok, key=lambda r: -_number(r.get(metric)))[:WORST_CASES]
         for ax, axis in zip(axes[0], spec.random_axes):
-            ax.scatter([_number(r.get(axis.path)) for r in ok], [_number(r.get(metric)) for r in ok], s=8)
+            # Coloured by grid point, so that the draws of each point read as one curve.
+            ax.scatter([_number(r.get(axis.path)) for r in ok], [_number(r.get(metric)) for r in ok], s=8,
+                       c=[int(r["run"]) // spec.runs for r in ok], cmap="tab10", vmin=0, vmax=9)
             for r in worst:
                 ax.annotate(str(r["run"]), (_number(r.get(axis.path)), _number(r.get(metric))), color="red",
                             fontsize=7)
@@ -179,7 +198,7 @@ def write_figures(spec: SweepSpec, rows: Sequence[Row], metric: str | None, dire
                     ax.axvline(_number(r.get(axis.path)), color="red", alpha=0.3)
             ax.set_xlabel(axis.path)
             ax.set_ylabel(metric)
-        fig.suptitle("worst cases (labelled: run index; red lines: diverged)")
+        fig.suptitle("worst cases (labelled: run; colour: grid point; red lines: diverged)", fontsize=9)
         written.append(_save(fig, directory / "worst_cases.png"))
     return written
 
