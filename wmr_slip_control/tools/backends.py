@@ -170,7 +170,8 @@ class RayBackend:
             if address is None:
                 options.update(num_cpus=workers, _node_ip_address=LOOPBACK)
             try:
-                ray.init(address=address, **options)
+                # "local" starts a new instance even where RAY_ADDRESS names a cluster.
+                ray.init(address=address or "local", **options)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise BackendError(f"cannot start or reach Ray at {address or 'a local instance'}: "
                                    f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from exc
