@@ -1,15 +1,21 @@
-"""The ROS pipeline with its nodes as separate processes: lockstep real-time factor, odometry-to-
-command latency beside a bare rclpy chain with the same hops, and recorder drops.
+"""The ROS pipeline in both bringup modes against a bare rclpy chain, in one run: lockstep
+real-time factor, odometry-to-command latency and recorder drops.
 
-Run: ``.venv/bin/python benchmarks/bench_ros.py [--duration S]`` (or ``make bench``).
+Run: ``.venv/bin/python benchmarks/bench_ros.py [--duration S] [--repeat N] [--profile]`` (or
+``make bench``). ``--profile`` adds where the single process's time goes, from cProfile.
 
-Latency is measured by one probe node that subscribes to ``/odom`` and ``/wheel_cmd``: the time
-from an odometry message's arrival to the arrival of the command stamped with it covers the
-observer, the hop to the tracker, the tracker and the hop back to the probe. The baseline is
-the same shape in bare rclpy, measured in the same run: the probe publishes an Odometry on
-``/ping``, an echo process republishes it on ``/pong1``, a second echo on ``/pong2``, and the
-time from the probe's own copy of ``/ping`` to ``/pong2`` is taken, one message per round trip,
-like the lockstep loop. Both use the executor the nodes use (rclpy's EventsExecutor).
+Modes: ``wmr_bringup paper_circle`` (five node processes, the recorder among them) and
+``wmr_bringup paper_circle --single-process`` (the same nodes in one process and one executor).
+Each runs twice: once as users run it, for the real-time factor, and once with a probe node that
+subscribes to ``/odom`` and ``/wheel_cmd``: the time from an odometry message's arrival to the
+arrival of the command stamped with it covers the observer, the hop to the tracker, the tracker
+and the hop back to the probe. The baseline is the same shape in bare rclpy: the probe publishes
+an Odometry on ``/ping``, an echo republishes it on ``/pong1``, a second echo on ``/pong2``, and
+the time from the probe's own copy of ``/ping`` to ``/pong2`` is taken, one message per round
+trip, like the lockstep loop: with the echoes as processes of their own, and with the echoes in
+the probe's process and executor. A round trip of three hops with no computation bounds the
+lockstep loop's step, hence the "ceiling" factor of 10 ms over the mean round trip. Everything
+uses the executor the nodes use (rclpy's EventsExecutor).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from wmr_slip_control.params.scenario import scenario_path
 from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
 
 ECHO = """
@@ -57,7 +64,8 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-def pipeline(duration: float, domain: int, workdir: Path) -> dict:
+def pipeline(duration: float, domain: int, workdir: Path, single_process: bool, probe: bool) -> dict:
+    """One lockstep run of paper_circle at 100 Hz, with the latency probe or without."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.experimental import EventsExecutor
@@ -66,23 +74,29 @@ def pipeline(duration: float, domain: int, workdir: Path) -> dict:
     from wmr_slip_control.messages import stamp_ns
     from wmr_slip_control.nodes.qos import STREAM
 
-    extra = workdir / "duration.yaml"
-    extra.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {duration}\n"
-                     "    startup:\n      wait_for: ['/odom:4', '/joint_states:2', '/reference:2', '/slip_estimate:2',"
-                     " '/wheel_cmd:3', '/tracker/error:1', '/tracker/cmd_twist:1', '/sim/slip_truth:1']\n")
-    bag = workdir / "bag"
+    name = f"{'single' if single_process else 'five'}{'_probe' if probe else ''}"
+    workdir.mkdir(parents=True, exist_ok=True)
+    extra = workdir / f"{name}.yaml"
+    # With the probe, the plant also waits for its two subscriptions.
+    wait_for = ("    startup:\n      wait_for: ['/odom:4', '/joint_states:2', '/reference:2', '/slip_estimate:2',"
+                " '/wheel_cmd:3', '/tracker/error:1', '/tracker/cmd_twist:1', '/sim/slip_truth:1']\n") if probe else ""
+    extra.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {duration}\n{wait_for}")
+    bag = workdir / name
     node = rclpy.create_node("latency_probe")
     odom_at: dict[int, float] = {}
     cmd_at: dict[int, float] = {}
-    node.create_subscription(Odometry, "/odom", lambda m: odom_at.setdefault(stamp_ns(m), time.perf_counter()), STREAM)
-    node.create_subscription(JointState, "/wheel_cmd", lambda m: cmd_at.setdefault(stamp_ns(m), time.perf_counter()),
-                             STREAM)
+    if probe:
+        node.create_subscription(Odometry, "/odom", lambda m: odom_at.setdefault(stamp_ns(m), time.perf_counter()),
+                                 STREAM)
+        node.create_subscription(JointState, "/wheel_cmd",
+                                 lambda m: cmd_at.setdefault(stamp_ns(m), time.perf_counter()), STREAM)
     executor = EventsExecutor()
     executor.add_node(node)
-    log = workdir / "bringup.log"
+    log = workdir / f"{name}.log"
+    mode = ["--single-process"] if single_process else []
     with log.open("w") as sink:
         bringup = subprocess.Popen([str(find_executable("wmr_bringup")), "paper_circle", "--output", str(bag),
-                                    "--params-file", str(extra), "--domain-id", str(domain)],
+                                    "--params-file", str(extra), "--domain-id", str(domain), *mode],
                                    stdout=sink, stderr=subprocess.STDOUT, env=ros_environment(domain))
         while bringup.poll() is None:
             spin(executor, 0.05)
@@ -106,16 +120,25 @@ def pipeline(duration: float, domain: int, workdir: Path) -> dict:
     return {"factor": factor, "latencies": latencies, "recorded": recorded, "steps": int(round(duration * 100))}
 
 
-def bare_chain(count: int, domain: int) -> list[float]:
+def bare_chain(count: int, domain: int, in_process: bool) -> list[float]:
+    """Round trips (ms) probe -> echo -> echo -> probe; the echoes as processes, or in the
+    probe's process and executor."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.experimental import EventsExecutor
 
     from wmr_slip_control.nodes.qos import STREAM
 
-    env = ros_environment(domain)
-    echoes = [subprocess.Popen([sys.executable, "-c", ECHO, f"echo{i}", src, dst], env=env)
-              for i, (src, dst) in enumerate((("/ping", "/pong1"), ("/pong1", "/pong2")))]
+    hops = (("/ping", "/pong1"), ("/pong1", "/pong2"))
+    echo_processes = [] if in_process else [
+        subprocess.Popen([sys.executable, "-c", ECHO, f"echo{i}", src, dst], env=ros_environment(domain))
+        for i, (src, dst) in enumerate(hops)]
+    echo_nodes = []
+    if in_process:
+        for i, (src, dst) in enumerate(hops):
+            echo = rclpy.create_node(f"echo{i}")
+            echo.create_subscription(Odometry, src, echo.create_publisher(Odometry, dst, STREAM).publish, STREAM)
+            echo_nodes.append(echo)
     node = rclpy.create_node("chain_probe")
     sent_at: dict[int, float] = {}
     latencies: list[float] = []
@@ -140,7 +163,8 @@ def bare_chain(count: int, domain: int) -> list[float]:
     node.create_subscription(Odometry, "/ping", on_ping, STREAM)
     node.create_subscription(Odometry, "/pong2", on_pong, STREAM)
     executor = EventsExecutor()
-    executor.add_node(node)
+    for each in (node, *echo_nodes):
+        executor.add_node(each)
     deadline = time.monotonic() + 30.0
     while (pub.get_subscription_count() < 2 or node.count_publishers("/pong2") < 1) and time.monotonic() < deadline:
         spin(executor, 0.05)
@@ -149,50 +173,126 @@ def bare_chain(count: int, domain: int) -> list[float]:
     deadline = time.monotonic() + 120.0
     while state["k"] < count and time.monotonic() < deadline:
         spin(executor, 0.05)
-    for echo in echoes:
-        echo.terminate()
-        echo.wait(timeout=10)
-    executor.remove_node(node)
-    node.destroy_node()
+    for process in echo_processes:
+        process.terminate()
+        process.wait(timeout=10)
+    for each in (node, *echo_nodes):
+        executor.remove_node(each)
+        each.destroy_node()
     return latencies[100:]
+
+
+def profile_single_process(duration: float, domain: int, workdir: Path) -> None:
+    """Where the single process's time goes: its child under cProfile, the time of each kind of
+    work the executor dispatches, as a share of the executor's time. cProfile slows Python code
+    more than C++, so the Python shares come out high; the ranking is what counts."""
+    import pstats
+
+    extra = workdir / "profile.yaml"
+    extra.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {duration}\n    lockstep_timeout: 60.0\n")
+    stats_file = workdir / "single.prof"
+    command = [sys.executable, "-m", "cProfile", "-o", str(stats_file), "-m", "wmr_slip_control.nodes.launcher",
+               str(scenario_path("paper_circle")), str(workdir / "profiled"), "--params-file", str(extra)]
+    completed = subprocess.run(command, env=ros_environment(domain), capture_output=True, text=True)
+    if completed.returncode != 0:
+        raise SystemExit(f"profiled run failed:\n{completed.stderr[-3000:]}")
+    stats = pstats.Stats(str(stats_file)).stats  # type: ignore[attr-defined]
+    spin = next(key for key in stats if "spin_until_future_complete" in key[2])
+    shares: dict[str, float] = {}
+    for (path, _line, _name), (*_counts, callers) in stats.items():
+        if spin not in callers:
+            continue
+        # The time of this function when the executor called it (not when others did).
+        cumulative = callers[spin][3]
+        if "/wmr_slip_control/nodes/" in path:
+            kind = f"callbacks of {Path(path).stem}"
+        elif "/msg/_" in path:
+            kind = "message conversion (rosidl __init__ called from C++)"
+        else:
+            kind = f"other Python ({Path(path).parent.name}/{Path(path).name})"
+        shares[kind] = shares.get(kind, 0.0) + cumulative
+    total = stats[spin][3]
+    shares["executor and middleware (C++: take, deserialise, dispatch)"] = stats[spin][2]
+    print(f"\nwhere the single process's time goes (cProfile, {duration:g} s simulated; "
+          f"share of the executor's {total:.2f} s):")
+    print("| work | share |")
+    print("|---|---|")
+    for kind, seconds in sorted(shares.items(), key=lambda item: -item[1]):
+        if seconds / total >= 0.005:
+            print(f"| {kind} | {seconds / total:.1%} |")
+
+
+def _latency_row(label: str, values: list[float]) -> str:
+    return f"| {label} | {len(values)} | {statistics.median(values):.3f} | {percentile(values, 0.99):.3f} |"
+
+
+def _drops(run: dict) -> int:
+    drops = 0
+    for topic, counts in run["recorded"].items():
+        received = int(counts.split(",")[0])
+        # The reference generator publishes one tick ahead on simulated time.
+        expected = {"/reference/path": 1, "/sim/done": 1, "/reference": run["steps"] + 1}.get(topic, run["steps"])
+        drops += max(0, expected - received)
+    return drops
+
+
+def _spread(values: list[float]) -> str:
+    return f"{statistics.median(values):.1f} ({min(values):.1f}-{max(values):.1f})" if len(values) > 1 \
+        else f"{values[0]:.1f}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=40.0, help="simulated seconds of the paper circle")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each mode for the real-time factor, alternating (median and range)")
+    parser.add_argument("--profile", action="store_true", help="also profile the single process (cProfile)")
     args = parser.parse_args()
     domain = session_domain_id()
     os.environ.update(ros_environment(domain))
     import rclpy
 
     rclpy.init()
+    factors: dict[bool, list[float]] = {False: [], True: []}
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            run = pipeline(args.duration, domain, Path(tmp))
-        chain = bare_chain(2000, domain)
+            for repeat in range(args.repeat):
+                for single in (False, True):
+                    run = pipeline(args.duration, domain, Path(tmp) / f"{repeat}", single, probe=False)
+                    factors[single].append(run["factor"])
+            probed = {single: pipeline(args.duration, domain, Path(tmp), single, probe=True)
+                      for single in (False, True)}
+            chains = {in_process: bare_chain(2000, domain, in_process) for in_process in (False, True)}
+            if args.profile:
+                profile_single_process(min(args.duration, 20.0), domain, Path(tmp))
     finally:
         rclpy.try_shutdown()
-    lat = run["latencies"]
-    print(f"lockstep, paper_circle at 100 Hz, {args.duration:g} s simulated, 5 node processes + recorder:")
-    print(f"  real-time factor {run['factor']:.1f} (aim: >= 10)")
+    five, single = statistics.median(factors[False]), statistics.median(factors[True])
+    ceiling = {in_process: 10.0 / statistics.mean(chain) for in_process, chain in chains.items()}
+    print(f"lockstep, paper_circle at 100 Hz, {args.duration:g} s simulated, recorder included; real-time factor, "
+          f"median (range) of {args.repeat} run(s) per mode:")
+    print("| run | real-time factor | with the latency probe |")
+    print("|---|---|---|")
+    print(f"| five processes (`wmr_bringup`) | {_spread(factors[False])} | {probed[False]['factor']:.1f} |")
+    print(f"| one process (`wmr_bringup --single-process`) | {_spread(factors[True])} | {probed[True]['factor']:.1f} |")
+    print(f"| ceiling: bare three-hop chain, echoes as processes | {ceiling[False]:.1f} | |")
+    print(f"| ceiling: bare three-hop chain, echoes in one executor | {ceiling[True]:.1f} | |")
+    print(f"  one process / five processes: {single / five:.2f}; one process / chain of processes: "
+          f"{single / ceiling[False]:.2f}; one process / chain in one executor: {single / ceiling[True]:.2f} "
+          f"(aim: one process >= 10)")
     print("\nodometry -> command latency at the probe (ms):")
     print("| path | samples | median | p99 |")
     print("|---|---|---|---|")
-    print(f"| pipeline: /odom -> observer -> tracker -> /wheel_cmd | {len(lat)} | "
-          f"{statistics.median(lat):.3f} | {percentile(lat, 0.99):.3f} |")
-    print(f"| bare rclpy: /ping -> echo -> echo -> /pong2 | {len(chain)} | "
-          f"{statistics.median(chain):.3f} | {percentile(chain, 0.99):.3f} |")
-    print(f"  ratio pipeline / bare: median {statistics.median(lat) / statistics.median(chain):.2f}, "
+    print(_latency_row("five processes: /odom -> observer -> tracker -> /wheel_cmd", probed[False]["latencies"]))
+    print(_latency_row("one process: /odom -> observer -> tracker -> /wheel_cmd", probed[True]["latencies"]))
+    print(_latency_row("bare rclpy, echoes as processes: /ping -> echo -> echo -> /pong2", chains[False]))
+    print(_latency_row("bare rclpy, echoes in one executor: /ping -> echo -> echo -> /pong2", chains[True]))
+    lat, chain = probed[False]["latencies"], chains[False]
+    print(f"  ratio five processes / bare chain of processes: median "
+          f"{statistics.median(lat) / statistics.median(chain):.2f}, "
           f"p99 {percentile(lat, 0.99) / percentile(chain, 0.99):.2f} (aim: <= 2)")
-    print(f"\nrecorder: {run['steps']} steps published per stream topic; received and written:")
-    drops = 0
-    for topic, counts in sorted(run["recorded"].items()):
-        received = int(counts.split(",")[0])
-        # The reference generator publishes one tick ahead on simulated time.
-        expected = {"/reference/path": 1, "/sim/done": 1, "/reference": run["steps"] + 1}.get(topic, run["steps"])
-        drops += max(0, expected - received)
-        print(f"  {topic}: {counts} (expected {expected})")
-    print(f"  drops: {drops}")
+    print(f"\nrecorder drops with the probe ({probed[False]['steps']} steps per stream topic, 11 topics): "
+          f"five processes {_drops(probed[False])}, one process {_drops(probed[True])}")
 
 
 if __name__ == "__main__":
