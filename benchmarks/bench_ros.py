@@ -1,8 +1,9 @@
 """The ROS pipeline in both bringup modes against a bare rclpy chain, in one run: lockstep
 real-time factor, odometry-to-command latency and recorder drops.
 
-Run: ``.venv/bin/python benchmarks/bench_ros.py [--duration S] [--repeat N] [--profile]`` (or
-``make bench``). ``--profile`` adds where the single process's time goes, from cProfile.
+Run: ``.venv/bin/python benchmarks/bench_ros.py [--duration S] [--repeat N] [--profile] [--executors]``
+(or ``make bench``). ``--profile`` adds where the single process's time goes, from cProfile;
+``--executors`` compares the single process with rclpy's EventsExecutor and SingleThreadedExecutor.
 
 Modes: ``wmr_bringup paper_circle`` (five node processes, the recorder among them) and
 ``wmr_bringup paper_circle --single-process`` (the same nodes in one process and one executor).
@@ -30,7 +31,11 @@ import time
 from pathlib import Path
 
 from wmr_slip_control.params.scenario import scenario_path
-from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
+from wmr_slip_control.tools.launch import (
+    find_executable,
+    ros_environment,
+    session_domain_id,
+)
 
 ECHO = """
 import rclpy, sys
@@ -64,15 +69,40 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
+def tree_cpu(pid: int) -> float:
+    """CPU seconds (user + system) used so far by process ``pid`` and its descendants."""
+    total = 0.0
+    pending = [pid]
+    while pending:
+        current = pending.pop()
+        try:
+            fields = Path(f"/proc/{current}/stat").read_text().rsplit(")", 1)[1].split()
+            children = Path(f"/proc/{current}/task/{current}/children").read_text().split()
+        except OSError:  # it has just ended
+            continue
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        pending += map(int, children)
+    return total
+
+
+def _at(samples: list[tuple[float, float]], moment: float) -> float:
+    """The sampled value at ``moment``, linearly between the samples either side."""
+    for (t0, v0), (t1, v1) in zip(samples, samples[1:]):
+        if t0 <= moment <= t1:
+            return v0 + (v1 - v0) * (moment - t0) / max(t1 - t0, 1e-9)
+    raise ValueError("moment outside the samples")
+
+
 def pipeline(duration: float, domain: int, workdir: Path, single_process: bool, probe: bool) -> dict:
     """One lockstep run of paper_circle at 100 Hz, with the latency probe or without."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import Empty
 
     from wmr_slip_control.messages import stamp_ns
-    from wmr_slip_control.nodes.qos import STREAM
+    from wmr_slip_control.nodes.qos import LATCHED, STREAM
 
     name = f"{'single' if single_process else 'five'}{'_probe' if probe else ''}"
     workdir.mkdir(parents=True, exist_ok=True)
@@ -85,6 +115,9 @@ def pipeline(duration: float, domain: int, workdir: Path, single_process: bool, 
     node = rclpy.create_node("latency_probe")
     odom_at: dict[int, float] = {}
     cmd_at: dict[int, float] = {}
+    done_at: list[float] = []
+    # One latched message after the last step: it times the end of the stepping at no cost per step.
+    node.create_subscription(Empty, "/sim/done", lambda _m: done_at.append(time.perf_counter()), LATCHED)
     if probe:
         node.create_subscription(Odometry, "/odom", lambda m: odom_at.setdefault(stamp_ns(m), time.perf_counter()),
                                  STREAM)
@@ -98,7 +131,9 @@ def pipeline(duration: float, domain: int, workdir: Path, single_process: bool, 
         bringup = subprocess.Popen([str(find_executable("wmr_bringup")), "paper_circle", "--output", str(bag),
                                     "--params-file", str(extra), "--domain-id", str(domain), *mode],
                                    stdout=sink, stderr=subprocess.STDOUT, env=ros_environment(domain))
+        cpu: list[tuple[float, float]] = []
         while bringup.poll() is None:
+            cpu.append((time.perf_counter(), tree_cpu(bringup.pid)))
             spin(executor, 0.05)
     # The probe may lag behind the run; take what is still queued for it.
     quiet_since = time.monotonic()
@@ -112,12 +147,16 @@ def pipeline(duration: float, domain: int, workdir: Path, single_process: bool, 
     node.destroy_node()
     if bringup.returncode != 0:
         raise SystemExit(f"wmr_bringup failed:\n{output[-3000:]}")
-    factor = next(float(line.rsplit("real-time factor ", 1)[1].split(")")[0])
-                  for line in output.splitlines() if "real-time factor" in line)
+    summary = next(line for line in output.splitlines() if "real-time factor" in line)
+    factor = float(summary.rsplit("real-time factor ", 1)[1].split(")")[0])
+    stepping_wall = float(summary.split(" s simulated in ")[1].split(" s wall")[0])
     latencies = [(cmd_at[s] - odom_at[s]) * 1e3 for s in odom_at if s in cmd_at]
     recorded = {line.split("]: ")[-1].split(":")[0]: line.split("received ")[-1]
                 for line in output.splitlines() if "received" in line and "written" in line}
-    return {"factor": factor, "latencies": latencies, "recorded": recorded, "steps": int(round(duration * 100))}
+    # The processes' CPU time while the plant stepped: the plant's wall-clock stepping time up to /sim/done.
+    stepping_cpu = _at(cpu, done_at[0]) - _at(cpu, done_at[0] - stepping_wall)
+    return {"factor": factor, "latencies": latencies, "recorded": recorded, "steps": int(round(duration * 100)),
+            "cpu": stepping_cpu}
 
 
 def bare_chain(count: int, domain: int, in_process: bool) -> list[float]:
@@ -182,20 +221,39 @@ def bare_chain(count: int, domain: int, in_process: bool) -> list[float]:
     return latencies[100:]
 
 
+def _single_process_child(duration: float, domain: int, workdir: Path, name: str, executor: str = "events",
+                          profile: Path | None = None) -> float:
+    """The child of ``wmr_bringup --single-process``, started directly (to choose its executor or
+    profile it); returns the plant's real-time factor."""
+    extra = workdir / f"{name}.yaml"
+    extra.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {duration}\n    lockstep_timeout: 60.0\n")
+    profiler = ["-m", "cProfile", "-o", str(profile)] if profile is not None else []
+    command = [sys.executable, *profiler, "-m", "wmr_slip_control.nodes.launcher", str(scenario_path("paper_circle")),
+               str(workdir / name), "--params-file", str(extra), "--executor", executor]
+    completed = subprocess.run(command, env=ros_environment(domain), capture_output=True, text=True)
+    if completed.returncode != 0:
+        raise SystemExit(f"single process ({name}) failed:\n{completed.stderr[-3000:]}")
+    return next(float(line.rsplit("real-time factor ", 1)[1].split(")")[0])
+                for line in completed.stderr.splitlines() if "real-time factor" in line)
+
+
+def compare_executors(duration: float, repeat: int, domain: int, workdir: Path) -> dict[str, list[float]]:
+    """The single process's real-time factor with each executor, alternating."""
+    factors: dict[str, list[float]] = {"events": [], "single_threaded": []}
+    for k in range(repeat):
+        for executor, values in factors.items():
+            values.append(_single_process_child(duration, domain, workdir, f"{executor}{k}", executor))
+    return factors
+
+
 def profile_single_process(duration: float, domain: int, workdir: Path) -> None:
     """Where the single process's time goes: its child under cProfile, the time of each kind of
     work the executor dispatches, as a share of the executor's time. cProfile slows Python code
     more than C++, so the Python shares come out high; the ranking is what counts."""
     import pstats
 
-    extra = workdir / "profile.yaml"
-    extra.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {duration}\n    lockstep_timeout: 60.0\n")
     stats_file = workdir / "single.prof"
-    command = [sys.executable, "-m", "cProfile", "-o", str(stats_file), "-m", "wmr_slip_control.nodes.launcher",
-               str(scenario_path("paper_circle")), str(workdir / "profiled"), "--params-file", str(extra)]
-    completed = subprocess.run(command, env=ros_environment(domain), capture_output=True, text=True)
-    if completed.returncode != 0:
-        raise SystemExit(f"profiled run failed:\n{completed.stderr[-3000:]}")
+    _single_process_child(duration, domain, workdir, "profiled", profile=stats_file)
     stats = pstats.Stats(str(stats_file)).stats  # type: ignore[attr-defined]
     spin = next(key for key in stats if "spin_until_future_complete" in key[2])
     shares: dict[str, float] = {}
@@ -247,6 +305,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3,
                         help="runs of each mode for the real-time factor, alternating (median and range)")
     parser.add_argument("--profile", action="store_true", help="also profile the single process (cProfile)")
+    parser.add_argument("--executors", action="store_true",
+                        help="also compare the single process's executors (events, single_threaded)")
     args = parser.parse_args()
     domain = session_domain_id()
     os.environ.update(ros_environment(domain))
@@ -254,15 +314,19 @@ def main() -> None:
 
     rclpy.init()
     factors: dict[bool, list[float]] = {False: [], True: []}
+    cpu_factors: dict[bool, list[float]] = {False: [], True: []}
     try:
         with tempfile.TemporaryDirectory() as tmp:
             for repeat in range(args.repeat):
                 for single in (False, True):
                     run = pipeline(args.duration, domain, Path(tmp) / f"{repeat}", single, probe=False)
                     factors[single].append(run["factor"])
+                    cpu_factors[single].append(args.duration / run["cpu"])
             probed = {single: pipeline(args.duration, domain, Path(tmp), single, probe=True)
                       for single in (False, True)}
             chains = {in_process: bare_chain(2000, domain, in_process) for in_process in (False, True)}
+            executors = compare_executors(min(args.duration, 20.0), args.repeat, domain, Path(tmp)) \
+                if args.executors else None
             if args.profile:
                 profile_single_process(min(args.duration, 20.0), domain, Path(tmp))
     finally:
@@ -277,6 +341,9 @@ def main() -> None:
     print(f"| one process (`wmr_bringup --single-process`) | {_spread(factors[True])} | {probed[True]['factor']:.1f} |")
     print(f"| ceiling: bare three-hop chain, echoes as processes | {ceiling[False]:.1f} | |")
     print(f"| ceiling: bare three-hop chain, echoes in one executor | {ceiling[True]:.1f} | |")
+    print(f"| CPU-bound: simulated time over the CPU time of all the run's processes | "
+          f"five processes {_spread(cpu_factors[False])}, one process {_spread(cpu_factors[True])} | "
+          f"five {args.duration / probed[False]['cpu']:.1f}, one {args.duration / probed[True]['cpu']:.1f} |")
     print(f"  one process / five processes: {single / five:.2f}; one process / chain of processes: "
           f"{single / ceiling[False]:.2f}; one process / chain in one executor: {single / ceiling[True]:.2f} "
           f"(aim: one process >= 10)")
@@ -291,6 +358,9 @@ def main() -> None:
     print(f"  ratio five processes / bare chain of processes: median "
           f"{statistics.median(lat) / statistics.median(chain):.2f}, "
           f"p99 {percentile(lat, 0.99) / percentile(chain, 0.99):.2f} (aim: <= 2)")
+    if executors is not None:
+        print(f"\nthe single process's executor ({min(args.duration, 20.0):g} s simulated, alternating): "
+              + "; ".join(f"{name} {_spread(values)}" for name, values in executors.items()))
     print(f"\nrecorder drops with the probe ({probed[False]['steps']} steps per stream topic, 11 topics): "
           f"five processes {_drops(probed[False])}, one process {_drops(probed[True])}")
 

@@ -22,6 +22,7 @@ from contextlib import ExitStack
 from typing import Any
 
 import rclpy
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -39,6 +40,11 @@ def _executor() -> EventsExecutor:
     # About twice the message throughput of SingleThreadedExecutor in the lockstep loop
     # (docs/performance.md); its spin calls need a timeout, hence SPIN_SLICE.
     return EventsExecutor()
+
+
+EXECUTORS: dict[str, Callable[[], Executor]] = {"events": _executor, "single_threaded": SingleThreadedExecutor}
+"""The executors a :class:`Container` can use; ``events`` is the default, measured against
+``single_threaded`` with five nodes in docs/performance.md."""
 
 
 class WmrNode(Node):
@@ -169,9 +175,9 @@ class Container:
     request, a deadline) completes a wake-up future that the executor spins on.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, executor: str = "events") -> None:
         self.nodes: dict[str, WmrNode] = {}
-        self.executor = _executor()
+        self.executor = EXECUTORS[executor]()
         self._stop = threading.Event()
         self._wake_lock = threading.Lock()
         self._wake: Future = Future()
@@ -245,15 +251,16 @@ class Container:
                 node.destroy_node()
 
 
-def run_container(body: Callable[[Container], int]) -> int:
-    """Run ``body`` with a :class:`Container` in a fresh rclpy context and return its exit code;
-    a ParameterError from any node ends it with one line and exit code 2."""
+def run_container(body: Callable[[Container], int], executor: str = "events") -> int:
+    """Run ``body`` with a :class:`Container` (with one of :data:`EXECUTORS`) in a fresh rclpy
+    context and return its exit code; a ParameterError from any node ends it with one line and
+    exit code 2."""
     stop = _StopSignals()
     try:
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         with ExitStack() as cleanup:
             cleanup.callback(rclpy.try_shutdown)
-            container = Container()
+            container = Container(executor)
             cleanup.callback(container.close)
             stop.attach(container.request_stop)
             return body(container)

@@ -207,17 +207,20 @@ def compose(container: Container, scenario: Path, output: Path, timeout: float, 
 
 
 def compose_main(argv: Sequence[str]) -> int:
-    """The child of ``wmr_bringup --single-process``: ``SCENARIO OUTPUT [--timeout S] [--params-file F ...]``."""
+    """The child of ``wmr_bringup --single-process``: ``SCENARIO OUTPUT [--timeout S] [--params-file F ...]
+    [--executor events|single_threaded]``."""
+    from ..nodes.runtime import EXECUTORS, run_container
+
     parser = argparse.ArgumentParser(prog="wmr_bringup --single-process")
     parser.add_argument("scenario", type=Path)
     parser.add_argument("output", type=Path)
     parser.add_argument("--timeout", type=float, default=900.0)
     parser.add_argument("--params-file", type=Path, action="append", default=[])
+    # For benchmarks/bench_ros.py, which measures the choice of executor.
+    parser.add_argument("--executor", choices=sorted(EXECUTORS), default="events")
     args = parser.parse_args(argv)
-    from ..nodes.runtime import run_container
-
     return run_container(lambda container: compose(container, args.scenario, args.output, args.timeout,
-                                                   args.params_file))
+                                                   args.params_file), args.executor)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
