@@ -119,3 +119,14 @@ def test_ctrl_c_stops_the_nodes_and_still_leaves_a_finished_bag(tmp_path, harnes
     assert leftovers == []
     with AnyReader([output]) as reader:
         assert sum(c.msgcount for c in reader.connections if c.topic == "/odom") > 0
+
+
+def test_a_run_past_its_timeout_is_stopped_and_fails(tmp_path):
+    # The lockstep loop keeps the executor busy without a pause: the deadline must still end it.
+    extra = _short(tmp_path, seconds=600.0)
+    completed = _bringup(tmp_path / "bag", "--params-file", str(extra), "--single-process", "--quiet",
+                         "--timeout", "3")
+    assert completed.returncode != 0
+    assert "the run did not end within 3 s" in completed.stderr
+    with AnyReader([tmp_path / "bag"]) as reader:
+        assert sum(c.msgcount for c in reader.connections if c.topic == "/odom") > 0
