@@ -51,9 +51,9 @@ POSITION_AND_HEADING = ("x_e", "y_e", "theta_e")
 GAIN_NAMES = tuple(field.name for field in dataclasses.fields(GainSet))
 CONSTRAINED_SPACE: dict[str, tuple[float, float, bool]] = {
     # name: (low, high, log scale); the paper's lambda > 1 and 0 < B < 1 hold by construction
-    **{f"mu{i}{j}": (0.5, 30.0, True) for i in (1, 2) for j in (1, 2, 3)},
+    **{f"mu{i}{j}": (0.2, 50.0, True) for i in (1, 2) for j in (1, 2, 3)},
     "lambda1": (1.05, 4.0, False), "lambda2": (1.05, 4.0, False), "B": (0.05, 0.95, False),
-    "n1": (2.0, 60.0, True), "n2": (2.0, 60.0, True),
+    "n1": (0.5, 100.0, True), "n2": (0.5, 100.0, True),
 }
 UNCONSTRAINED_SPACE = {**CONSTRAINED_SPACE, "lambda1": (0.1, 4.0, False), "lambda2": (0.1, 4.0, False),
                        "B": (0.05, 2.0, False)}
