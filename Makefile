@@ -10,7 +10,7 @@ OUT ?= out
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test paper params-doc bags bench constraints clean
+.PHONY: setup demo test paper physics params-doc bags bench constraints clean
 
 setup: $(STAMP)
 
@@ -34,6 +34,11 @@ test: setup
 paper: setup
 	mkdir -p docs/results
 	$(BIN)/wmr_paper --json docs/results/paper.json --figures docs/figures > docs/results/paper.md
+
+# The paper's experiments on the physics plant beside the kinematic one (docs/physics.md).
+physics: setup
+	mkdir -p docs/results
+	$(BIN)/wmr_physics --figures docs/figures > docs/results/physics.md
 
 params-doc: setup
 	$(BIN)/python -m wmr_slip_control.params.doc > docs/parameters.md

@@ -42,6 +42,7 @@ setup(
             "wmr_replay = wmr_slip_control.tools.replay:main",
             "wmr_sweep = wmr_slip_control.tools.sweep:main",
             "wmr_tune = wmr_slip_control.tools.tune:main",
+            "wmr_physics = wmr_slip_control.tools.physics_experiments:main",
         ],
     },
 )

@@ -26,20 +26,14 @@ from wmr_slip_control.core.kinematics import WheelSpeeds
 from wmr_slip_control.core.physics import PhysicsPlant
 from wmr_slip_control.core.physics_config import PhysicsPlantConfig
 from wmr_slip_control.core.plant import ActuatorLimits, SkidSteerPlant
-from wmr_slip_control.core.simulator import Scenario, simulate
+from wmr_slip_control.core.simulator import simulate
 from wmr_slip_control.core.slip import SlipField
 from wmr_slip_control.params.scenario import load_scenario
 from wmr_slip_control.tools.launch import find_executable, ros_environment, session_domain_id
+from wmr_slip_control.tools.physics_experiments import on_physics
 
 STEP_NS = 10_000_000
 STEPS = 2_000
-
-
-def on_physics(scenario: Scenario) -> Scenario:
-    """``scenario`` on the physics plant: the same geometry, limits, noise and start, no injected slip."""
-    fields = {f.name: getattr(scenario.plant, f.name) for f in dataclasses.fields(scenario.plant)}
-    return dataclasses.replace(scenario, name=scenario.name + "_physics", plant=PhysicsPlantConfig(**fields),
-                               slip=SlipField(), windows=())
 
 
 def plant_steps(reference: float) -> None:
@@ -47,11 +41,14 @@ def plant_steps(reference: float) -> None:
     commands = [WheelSpeeds(12.0 + 0.01 * (i % 7), 13.0 - 0.01 * (i % 5)) for i in range(STEPS)]
     kinematic = SkidSteerPlant(dataclasses.replace(load_scenario("oil_patch").plant, limits=limits), SlipField())
     physical = PhysicsPlant(PhysicsPlantConfig(limits=limits), SlipField())
+    noslip = PhysicsPlant(PhysicsPlantConfig(limits=limits, noslip_iterations=3), SlipField())
     bare = PhysicsPlant(PhysicsPlantConfig(limits=limits), SlipField())
     bare.data.ctrl[:] = 12.0
     rows = [
         ("kinematic plant, 10 ms step", best_per_call(lambda i: kinematic.step(commands[i], STEP_NS), STEPS)),
         ("physics plant, 10 ms step", best_per_call(lambda i: physical.step(commands[i], STEP_NS), STEPS)),
+        ("physics plant with noslip_iterations 3, 10 ms step",
+         best_per_call(lambda i: noslip.step(commands[i], STEP_NS), STEPS)),
         ("MuJoCo alone, 10 x mj_step (1 ms)", best_per_call(lambda i: mujoco.mj_step(bare.model, bare.data, 10),
                                                             STEPS)),
     ]

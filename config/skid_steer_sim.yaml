@@ -41,6 +41,7 @@ skid_steer_sim:
       patch_edge_width: 0.05    # m
       slope: 0.0            # rad
       slope_direction: 0.0  # rad, downhill heading in odom
+      noslip_iterations: 0  # MuJoCo's noslip post-solver (docs/physics.md)
     control_period: 0.01    # s (100 Hz)
     duration: 40.0          # s
     max_substep: 0.001      # s

@@ -135,6 +135,15 @@ def test_on_a_slope_steeper_than_atan_mu_the_robot_slides_down_on_locked_wheels(
     assert last.true_slip.left == MIN_WHEEL_SLIP and last.true_slip.right == MIN_WHEEL_SLIP
 
 
+def test_held_on_a_slope_below_atan_mu_the_robot_creeps_unless_noslip_removes_it():
+    slope = math.radians(20.0)   # below atan(0.8) = 38.7 degrees
+    creep = {}
+    for iterations in (0, 3):
+        plant = _plant(servo=WheelServo(50.0, 20.0), terrain=Terrain(slope=slope), noslip_iterations=iterations)
+        creep[iterations] = max(abs(m.forward_speed) for m in _run(plant, WheelSpeeds(0.0, 0.0), 2.0)[-50:])
+    assert creep[3] < 1e-3 < creep[0] < 0.1   # the soft friction's creep (physics_model), gone with noslip
+
+
 def test_on_near_zero_friction_the_wheels_spin_and_the_robot_does_not_accelerate():
     plant = _plant(terrain=Terrain(floor=Friction(1e-4)), limits=ActuatorLimits(150.0, 600.0))
     measurements = _run(plant, WheelSpeeds(10.0, 10.0), 1.0)
@@ -164,6 +173,23 @@ def test_a_turn_on_the_spot_on_high_friction_skids_at_the_coulomb_rate_below_the
     expected = 1.0 - (yaw_rate * b / 2) / rolling
     assert truth.right == pytest.approx(expected, abs=0.03) and truth.left == pytest.approx(expected, abs=0.03)
     assert truth.sigma == 0.0                                       # a body that does not travel
+
+
+@pytest.mark.parametrize("preset", ["paper", "husky"])
+def test_a_wide_turn_on_dry_ground_turns_as_if_the_track_were_b_plus_l_squared_over_b(preset):
+    # Equal loads, Coulomb friction, slow: the sliding contacts' yaw moments balance for an
+    # effective track b_eff = (b^2 + l^2) / b (2 b for the paper's square robot; 1.85 b for the
+    # Husky, whose diff_drive calibration Clearpath sets to 1.875 b).
+    robot = PRESETS[preset]
+    g = robot.geometry
+    plant = _plant(geometry=g, body=robot.body, servo=robot.servo, limits=robot.limits)
+    wheels = WheelSpeeds((0.5 - 0.25 * g.track_width) / g.wheel_radius, (0.5 + 0.25 * g.track_width) / g.wheel_radius)
+    late = _run(plant, wheels, 4.0)[-100:]
+    yaw_rate = np.mean([m.yaw_rate for m in late])
+    rolling = g.wheel_radius * (np.mean([m.encoder_right for m in late]) - np.mean([m.encoder_left for m in late]))
+    assert rolling / yaw_rate == pytest.approx((g.track_width ** 2 + g.wheelbase ** 2) / g.track_width, rel=0.02)
+    # The truth calls the yaw deficit slip: the inner side is pushed ahead, the outer one held back.
+    assert late[-1].true_slip.left < 0.0 < late[-1].true_slip.right
 
 
 def test_a_wheel_on_a_torque_limit_stalls_in_a_tight_turn():

@@ -26,6 +26,8 @@ from .slip import SlipField
 if TYPE_CHECKING:
     from .physics import PhysicsPlant
 
+MAX_NOSLIP_ITERATIONS = 100
+"""More noslip iterations than this change nothing the solver's tolerance can see."""
 MAX_SLOPE = math.radians(60.0)
 """rad: steeper than any ground a wheeled robot is driven on (and than atan(mu) for every surface
 here)."""
@@ -286,11 +288,27 @@ PRESETS = {
 class PhysicsPlantConfig(PlantConfig):
     """A :class:`~.plant.PlantConfig` for the MuJoCo plant: the same geometry, motor limits,
     noise, start pose and sub-step (the physics time step is the control step split into equal
-    steps no longer than ``max_substep``), plus the bodies, the servos and the ground."""
+    steps no longer than ``max_substep``), plus the bodies, the servos and the ground.
+
+    Attributes:
+        noslip_iterations: MuJoCo's noslip post-solver (0: off). A few iterations remove the creep
+            of the soft friction under static loads at several times the cost (docs/physics.md).
+        friction_time_constant: s, MuJoCo's ``solreffriction`` time constant of the wheel contacts
+            (physics_model explains the default).
+    """
 
     body: RobotBody = PRESETS["paper"].body
     servo: WheelServo = PRESETS["paper"].servo
     terrain: Terrain = Terrain()
+    noslip_iterations: int = 0
+    friction_time_constant: float = 0.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _positive("friction_time_constant", self.friction_time_constant)
+        if not 0 <= self.noslip_iterations <= MAX_NOSLIP_ITERATIONS:
+            raise ValueError(f"noslip_iterations must lie in [0, {MAX_NOSLIP_ITERATIONS}], "
+                             f"got {self.noslip_iterations!r}")
 
 
 class Plant(Protocol):

@@ -12,13 +12,14 @@
   its pair as the wheel moves. ``condim`` is 6 (sliding, torsional, rolling) when any surface has
   rolling resistance, 4 when only torsional friction, else 3; the friction cone is elliptic (a
   wheel's grip is one circle for driving and side forces).
-* friction's reference time constant :data:`FRICTION_TIME_CONSTANT`: MuJoCo's convex soft contact
+* friction's reference time constant ``friction_time_constant``: MuJoCo's convex soft contact
   lets a sliding contact push itself off the ground; with friction stabilised at the default 0.02 s
-  a wheel skidding at 0.3 m/s hops at about 25 Hz, off the ground half of the time, and a turn on
-  the spot runs at less than half the Coulomb rate. At 0.5 s the hopping is gone and the turn rate
+  a robot turning on the spot hops, off the ground about half of the time, and turns at less than
+  half the Coulomb rate. At 0.5 s the hopping is gone and the turn rate
   equals the rigid-body Coulomb value (docs/physics.md); the price is creep under a static load
-  (a parked robot on a 20 degree slope moves about 6 cm/s) and less than mu g of deceleration for
-  a body that slides freely below about 2 m/s.
+  (a robot held on a 20 degree slope moves about 6 cm/s; ``noslip_iterations`` removes it at
+  several times the cost) and less than mu g of deceleration for a body that slides freely below
+  about 2 m/s.
 * actuators: a velocity servo per wheel, ``gain (target - speed)`` clipped at ``max_torque``;
   ``implicitfast`` integrates the servo's damping implicitly, which keeps a stiff servo stable at
   a millisecond step.
@@ -31,9 +32,6 @@ import math
 
 from .physics_config import Friction, PhysicsPlantConfig
 from .slip import WHEEL_JOINTS
-
-FRICTION_TIME_CONSTANT = 0.5
-"""s: MuJoCo's ``solreffriction`` time constant of the wheel contacts (see the module docstring)."""
 
 
 def wheel_offsets(config: PhysicsPlantConfig) -> tuple[tuple[float, float], ...]:
@@ -84,13 +82,14 @@ def mjcf(config: PhysicsPlantConfig) -> str:
             "</body>")
         pairs.append(f'<pair name="{name}_contact" geom1="{name}_tyre" geom2="floor" condim="{condim}" '
                      f'friction="{_vector(*pair_friction(floor))}" '
-                     f'solreffriction="{_vector(FRICTION_TIME_CONSTANT, 1.0)}"/>')
+                     f'solreffriction="{_vector(config.friction_time_constant, 1.0)}"/>')
         torque = config.servo.max_torque
         actuators.append(f'<velocity name="{name}_motor" joint="{name}_wheel_joint" kv="{config.servo.gain!r}" '
                          f'forcelimited="true" forcerange="{_vector(-torque, torque)}"/>')
     return (
         '<mujoco model="skid_steer">'
         f'<option timestep="{config.max_substep!r}" integrator="implicitfast" cone="elliptic" '
+        f'noslip_iterations="{config.noslip_iterations}" '
         f'gravity="{_vector(*config.terrain.gravity_vector)}"/>'
         "<worldbody>"
         '<geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>'

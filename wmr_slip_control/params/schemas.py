@@ -25,6 +25,7 @@ from ..core.limits import WheelCommandLimits
 from ..core.observer import DISCRETISATIONS, ObserverConfig
 from ..core.paths import SpeedLimits
 from ..core.physics_config import (
+    MAX_NOSLIP_ITERATIONS,
     MAX_SLOPE,
     PRESETS,
     Friction,
@@ -778,6 +779,10 @@ def _physics_specs() -> tuple[ParamSpec, ...]:
         ParamSpec("physics.slope", 0.0, "Inclination of the floor (plant mujoco; gravity is tilted, odom stays the "
                   "floor's plane).", "rad", minimum=0.0, maximum=MAX_SLOPE),
         _angle("physics.slope_direction", 0.0, "The downhill heading in odom."),
+        ParamSpec("physics.noslip_iterations", 0,
+                  "MuJoCo's noslip post-solver iterations (0: off); a few remove the soft friction's creep under "
+                  "static loads at several times the cost (docs/physics.md).", minimum=0,
+                  maximum=MAX_NOSLIP_ITERATIONS),
     )
 
 
@@ -979,7 +984,8 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
                      values["physics.floor.rolling"])
     terrain = Terrain(floor, _physics_patches(values), values["physics.slope"], values["physics.slope_direction"])
     return PhysicsPlantConfig(**{f.name: getattr(config, f.name) for f in dataclasses.fields(config)},
-                              body=body, servo=servo, terrain=terrain)
+                              body=body, servo=servo, terrain=terrain,
+                              noslip_iterations=values["physics.noslip_iterations"])
 
 
 def slip_field(values: Mapping[str, Any]) -> SlipField:
