@@ -4,7 +4,7 @@
 # 0.5 m radius centred on the path 2 m of arc ahead, as in the oil_patch scenario). Nothing injects
 # slip: it is what the contacts give (docs/physics.md). Motor speed, torque (acceleration) limits
 # and lag on; small seeded sensor noise.
-# Run it: wmr_bringup oil_patch_physics   or   wmr_paper --scenario oil_patch_physics
+# Run it: wmr_bringup oil_patch_physics   (offline, beside the kinematic oil_patch: wmr_physics, docs/physics.md)
 reference_generator:
   ros__parameters:
     use_sim_time: true
