@@ -1,7 +1,8 @@
 """Where the runs of a sweep or a tuning study execute, and what each run gives back.
 
 The seam is :func:`run_chunk`: a chunk of ``(run index, Scenario)`` in, one flat metrics row per
-run out. Every backend calls it and nothing else, so a run's row is the same wherever it runs:
+run out. Every backend calls it and nothing else, so a run's row is the same wherever it runs,
+and a vectorised batch simulator replaces the scalar loop in that one function:
 
 ``local``
     in this process (the default);
