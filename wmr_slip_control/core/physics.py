@@ -109,8 +109,12 @@ class PhysicsPlant:
         self._yaw = config.initial_pose.yaw
         self._set_friction()
         mujoco.mj_forward(model, self.data)
+        # MjData's arrays are fixed views: fetched once, they save a binding call per use.
+        self._qpos_view = self.data.qpos
+        self._ctrl = self.data.ctrl
+        self._timestep = config.max_substep
         # The state as Python floats, read once per control step (numpy element access costs more).
-        self._qpos: list[float] = self.data.qpos.tolist()
+        self._qpos: list[float] = self._qpos_view.tolist()
         self._angles = self._wheel_angles()
         self._last = self._measure(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0))
 
@@ -141,10 +145,11 @@ class PhysicsPlant:
         count = max(1, math.ceil(dt_ns / self._substep_ns - 1e-9))
         h = dt / count
         model, data = self.model, self.data
-        model.opt.timestep = h
+        if h != self._timestep:
+            model.opt.timestep = self._timestep = h
         x0, y0 = self._qpos[0], self._qpos[1]
         yaw0 = self._yaw
-        ctrl = data.ctrl
+        ctrl = self._ctrl
         if self._ideal_wheels:
             ctrl[:] = (cmd_left, cmd_left, cmd_right, cmd_right)
             if not self._patch_reach:
@@ -167,7 +172,7 @@ class PhysicsPlant:
                 mujoco.mj_step(model, data)
             self._target_left, self._target_right = left.speed(dt), right.speed(dt)
         self.time_ns += dt_ns
-        self._qpos = qpos = data.qpos.tolist()
+        self._qpos = qpos = self._qpos_view.tolist()
         self._update_yaw()
         angles = self._wheel_angles()
         wheel_rates = tuple((a - b) / dt for a, b in zip(angles, self._angles))
