@@ -282,3 +282,17 @@ def test_rows_jsonl_survives_a_torn_last_line(tmp_path):
     # The rows appended after the torn line are whole lines themselves.
     resumed = [json.loads(line)["run"] for line in (out / "rows.jsonl").read_text().splitlines()[3:]]
     assert resumed == [2, 3]
+
+
+def test_runs_on_the_physics_plant_go_through_the_same_sweep(tmp_path):
+    no_injected_slip = {"skid_steer_sim.duration": 1.0, "skid_steer_sim.slip.step_times": [],
+                        "skid_steer_sim.slip.step_left": [], "skid_steer_sim.slip.step_right": [],
+                        "skid_steer_sim.slip.step_sigma": [], "skid_steer_sim.slip.perturbation.amplitude": 0.0}
+    out = tmp_path / "out"
+    spec = write_spec(tmp_path, overrides=no_injected_slip,
+                      parameters={"skid_steer_sim.plant": {"values": ["kinematic", "mujoco"]}})
+    assert sweep.main([str(spec), "--output", str(out)]) == 0
+    rows = _rows(out)
+    assert [r["skid_steer_sim.plant"] for r in rows] == ["kinematic", "mujoco"]
+    assert not any(r["diverged"] for r in rows)
+    assert rows[0]["whole.x_e.rmse"] != rows[1]["whole.x_e.rmse"]
