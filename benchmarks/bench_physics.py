@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 import subprocess
 import tempfile
 import time
@@ -81,10 +82,11 @@ def offline() -> None:
     print("  aim: >= 20x real time with 1 kHz physics")
 
 
-def pipeline_factor(scenario: str, duration: float, domain: int, workdir: Path) -> float:
+def pipeline_factor(scenario: str, duration: float, domain: int, workdir: Path, run: int) -> float:
     extra = workdir / f"{scenario}.yaml"
     extra.write_text(f"skid_steer_sim:\n  ros__parameters:\n    duration: {duration}\n")
-    completed = subprocess.run([str(find_executable("wmr_bringup")), scenario, "--output", str(workdir / scenario),
+    completed = subprocess.run([str(find_executable("wmr_bringup")), scenario, "--output",
+                                str(workdir / f"{scenario}_{run}"),
                                 "--params-file", str(extra), "--domain-id", str(domain)],
                                capture_output=True, text=True, env=ros_environment(domain), timeout=600)
     output = completed.stdout + completed.stderr
@@ -94,26 +96,34 @@ def pipeline_factor(scenario: str, duration: float, domain: int, workdir: Path) 
                 for line in output.splitlines() if "real-time factor" in line)
 
 
-def ros(duration: float) -> None:
+def ros(duration: float, repeats: int) -> None:
     domain = session_domain_id()
+    factors: dict[str, list[float]] = {"oil_patch": [], "oil_patch_physics": []}
     with tempfile.TemporaryDirectory() as tmp:
-        factors = {name: pipeline_factor(name, duration, domain, Path(tmp))
-                   for name in ("oil_patch", "oil_patch_physics")}
-    print(f"\nROS lockstep pipeline, {duration:g} s simulated at 100 Hz, 5 node processes + recorder:")
-    print(f"  oil_patch (kinematic plant): real-time factor {factors['oil_patch']:.2f}")
-    print(f"  oil_patch_physics (MuJoCo plant): real-time factor {factors['oil_patch_physics']:.2f}")
-    print(f"  ratio physics / kinematic: {factors['oil_patch_physics'] / factors['oil_patch']:.2f} (aim: >= 0.8)")
+        # Alternating, so that a change in the machine's load falls on both alike.
+        for run in range(repeats):
+            for name, values in factors.items():
+                values.append(pipeline_factor(name, duration, domain, Path(tmp), run))
+    kinematic, physical = (statistics.median(factors[name]) for name in factors)
+    print(f"\nROS lockstep pipeline, {duration:g} s simulated at 100 Hz, 5 node processes + recorder "
+          f"(median of {repeats} alternating runs):")
+    print(f"  oil_patch (kinematic plant): real-time factor {kinematic:.2f} "
+          f"({', '.join(f'{v:.2f}' for v in factors['oil_patch'])})")
+    print(f"  oil_patch_physics (MuJoCo plant): real-time factor {physical:.2f} "
+          f"({', '.join(f'{v:.2f}' for v in factors['oil_patch_physics'])})")
+    print(f"  ratio physics / kinematic: {physical / kinematic:.2f} (aim: >= 0.8)")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ros-duration", type=float, default=10.0,
                         help="simulated seconds of each ROS run (0: skip the ROS comparison)")
+    parser.add_argument("--ros-repeats", type=int, default=3, help="ROS runs of each plant")
     args = parser.parse_args()
     plant_steps(baseline())
     offline()
     if args.ros_duration > 0.0:
-        ros(args.ros_duration)
+        ros(args.ros_duration, max(1, args.ros_repeats))
 
 
 if __name__ == "__main__":
