@@ -268,17 +268,18 @@ PRESETS = {
         WheelServo(gain=0.2, max_torque=0.5),
         ActuatorLimits(max_wheel_speed=150.0, max_wheel_accel=600.0),
     ),
-    # Clearpath Husky A200: husky/husky husky_description/urdf/husky.urdf.xacro (base_link 46.034 kg,
-    # Ixx 0.6022, Iyy 1.7386, Izz 2.0296 kg m^2, its centre of mass 0.062 m above base_link, which lies
-    # 0.033 m below the axles; wheels 2.637 kg, 0.04411 kg m^2 about the axle, radius 0.1651 m, at
-    # x = +-0.256 m); the track 0.555 m as config/robots/husky_a200.yaml. Speed: its 1.0 m/s top speed
-    # (Clearpath's spec sheet) is 6.06 rad/s at the wheel. Torque: the spec sheet's 45 degree climb
-    # needs m g sin(45 deg) r / 4 = 16 N m per wheel for 56.6 kg; 20 N m is that with a margin.
+    # Clearpath Husky A200: husky/husky husky_description/urdf/husky_macro.urdf.xacro, commit 04fdadc
+    # (inertial 46.034 kg, Ixx 0.6022, Iyy 1.7386, Izz 2.0296 kg m^2, centre of mass 0.062 m above
+    # base_link, which lies wheel_vertical_offset = 0.033 m below the axles; wheelbase 0.512 m,
+    # wheel_radius 0.1651 m; the hardware's max_speed 1.0 m/s and max_accel 5.0 m/s^2, 6.06 rad/s and
+    # 30.3 rad/s^2 at the wheel) and wheel.urdf.xacro (2.637 kg, 0.04411 kg m^2 about the axle); the
+    # track 0.555 m as config/robots/husky_a200.yaml. Torque: 20 N m, above the 18.3 N m that mu = 0.8
+    # lets a 14.1 kg wheel load transmit, so the wheels can spin, as the paper robot's.
     "husky": RobotPreset(
         SkidSteerGeometry(0.1651, 0.555, 0.512),
         RobotBody(46.034, (0.6022, 1.7386, 2.0296), 2.637, 0.04411, 0.029),
         WheelServo(gain=20.0, max_torque=20.0),
-        ActuatorLimits(max_wheel_speed=6.06, max_wheel_accel=20.0, motor_time_constant=0.05),
+        ActuatorLimits(max_wheel_speed=1.0 / 0.1651, max_wheel_accel=5.0 / 0.1651, motor_time_constant=0.05),
     ),
 }
 """Robots with cited or derived physical values; ``paper`` is the default of the schema."""
