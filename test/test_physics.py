@@ -25,8 +25,10 @@ from wmr_slip_control.core.physics_config import (
 from wmr_slip_control.core.physics_model import mjcf
 from wmr_slip_control.core.plant import ActuatorLimits, PlantConfig, SensorNoise, SkidSteerPlant
 from wmr_slip_control.core.slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, OilPatch, SlipField, SlipSchedule, SlipStep
+from wmr_slip_control.params.scenario import load_scenario
 from wmr_slip_control.params.schemas import SKID_STEER_SIM, plant_config
 from wmr_slip_control.params.spec import ParameterError
+from wmr_slip_control.tools.physics_experiments import OIL, oil_on_path, on_physics, with_track
 
 STEP_NS = 10_000_000
 G = 9.81
@@ -313,3 +315,18 @@ def test_physics_parameters_make_the_physics_config():
     assert config.terrain.patches == (FrictionPatch("disk", 1.0, 2.0, 0.5, SURFACES["oil_on_concrete"]),)
     assert (config.terrain.slope, config.terrain.slope_direction) == (0.1, 1.0)
     assert not isinstance(plant_config(SKID_STEER_SIM.resolve({})), PhysicsPlantConfig)
+
+
+def test_the_experiments_move_a_scenario_onto_the_physics_plant_and_the_effective_track():
+    circle = load_scenario("paper_circle")
+    patch = oil_on_path(circle.trajectory, 20.0, 1.0)
+    reference = circle.trajectory.build().sample(20.0)
+    assert (patch.center_x, patch.center_y, patch.half_x, patch.friction) == (reference.x, reference.y, 1.0, OIL)
+    physical = on_physics(circle, (patch,))
+    assert isinstance(physical.plant, PhysicsPlantConfig) and physical.slip == SlipField()
+    assert physical.plant.terrain.patches == (patch,)
+    for name in ("geometry", "limits", "noise", "initial_pose", "max_substep"):
+        assert getattr(physical.plant, name) == getattr(circle.plant, name)
+    effective = with_track(physical, 0.4)
+    assert effective.controller.mapping.geometry.track_width == effective.observer.geometry.track_width == 0.4
+    assert effective.plant == physical.plant

@@ -16,15 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 from .geometry import Pose2D
 from .kinematics import SkidSteerGeometry, WheelSpeeds
 from .plant import ActuatorLimits, PlantConfig, PlantMeasurement, SkidSteerPlant
 from .slip import SlipField
-
-if TYPE_CHECKING:
-    from .physics import PhysicsPlant
 
 MAX_NOSLIP_ITERATIONS = 100
 """More noslip iterations than this change nothing the solver's tolerance can see."""
@@ -316,6 +313,7 @@ class Plant(Protocol):
     """What the simulator and the node use of a plant, kinematic or physical."""
 
     time_ns: int
+    slip_field: SlipField
 
     @property
     def measurement(self) -> PlantMeasurement: ...
@@ -326,7 +324,7 @@ class Plant(Protocol):
     def step(self, command: WheelSpeeds, dt_ns: int) -> PlantMeasurement: ...
 
 
-def build_plant(config: PlantConfig, slip_field: SlipField) -> SkidSteerPlant | PhysicsPlant:
+def build_plant(config: PlantConfig, slip_field: SlipField) -> Plant:
     """The plant ``config`` describes: the physics one for a :class:`PhysicsPlantConfig`
     (``slip_field`` must then be empty: its slip comes from friction), else the kinematic one."""
     if isinstance(config, PhysicsPlantConfig):
