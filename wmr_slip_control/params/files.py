@@ -36,6 +36,11 @@ def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any], source: 
             out[name] = value
 
 
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's safe loader where PyYAML was built with it: the same documents as the pure-Python
+one at a tenth of the cost, which a sweep that loads a scenario per run feels."""
+
+
 def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
     """Node section name -> flat {dotted name: value} for one file.
 
@@ -47,7 +52,7 @@ def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
     except OSError as exc:
         raise ParameterError(f"cannot read params file {path}: {exc.strerror}") from exc
     try:
-        document = yaml.safe_load(text)
+        document = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
