@@ -118,12 +118,13 @@ def test_two_runs_give_identical_messages_on_every_topic(two_runs):
             assert repr(a) == repr(b), topic
 
 
-def test_ctrl_c_stops_every_node_and_still_leaves_a_finished_bag(tmp_path, harness):
+@pytest.mark.parametrize("mode", [[], ["--single-process"]], ids=["five_processes", "single_process"])
+def test_ctrl_c_stops_every_node_and_still_leaves_a_finished_bag(tmp_path, harness, mode):
     extra = _short(tmp_path, seconds=600.0)
     output = tmp_path / "interrupted"
     # In this session's domain, so that the test sees the run's /clock (which no node waits for).
     bringup = subprocess.Popen([str(find_executable("wmr_bringup")), "paper_circle", "--output", str(output),
-                                "--params-file", str(extra), "--quiet", "--domain-id", str(session_domain_id())],
+                                "--params-file", str(extra), "--quiet", *mode, "--domain-id", str(session_domain_id())],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         clock = harness.listen("/clock", Clock)

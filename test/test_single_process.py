@@ -4,21 +4,19 @@ bag as the five processes, equal to the offline simulation, and stop the same wa
 from __future__ import annotations
 
 import math
-import signal
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
-from rosgraph_msgs.msg import Clock
 from test_end_to_end import STEPS, _contents, _short
 
 from wmr_slip_control.core.simulator import simulate
 from wmr_slip_control.core.timebase import NS_PER_S
 from wmr_slip_control.nodes import convert
 from wmr_slip_control.params.scenario import load_scenario
-from wmr_slip_control.tools.launch import find_executable, session_domain_id
+from wmr_slip_control.tools.launch import find_executable
 
 
 def _bringup(output: Path, *options: str) -> subprocess.CompletedProcess:
@@ -90,35 +88,6 @@ def test_a_parameter_problem_is_one_line_and_a_failed_run(tmp_path):
     assert "Traceback" not in completed.stderr + completed.stdout
     assert "min_traction" in completed.stderr
     assert completed.stdout.strip().splitlines()[-1] == f"bag: {tmp_path / 'bag'}"
-
-
-def test_ctrl_c_stops_the_nodes_and_still_leaves_a_finished_bag(tmp_path, harness):
-    extra = _short(tmp_path, seconds=600.0)
-    output = tmp_path / "interrupted"
-    # In this session's domain, so that the test sees the run's /clock.
-    bringup = subprocess.Popen([str(find_executable("wmr_bringup")), "paper_circle", "--output", str(output),
-                                "--params-file", str(extra), "--quiet", "--single-process",
-                                "--domain-id", str(session_domain_id())],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        clock = harness.listen("/clock", Clock)
-        assert harness.spin_until(lambda: bool(clock) and convert.to_ns(clock[-1].clock) >= NS_PER_S
-                                  or bringup.poll() is not None, timeout=120.0), "the run did not start"
-        assert bringup.poll() is None, bringup.communicate()
-        bringup.send_signal(signal.SIGINT)
-        harness.spin_until(lambda: bringup.poll() is not None, timeout=60.0)
-        out, err = bringup.communicate(timeout=10)
-    finally:
-        if bringup.poll() is None:
-            bringup.kill()
-    assert bringup.returncode != 0
-    assert "interrupted; all nodes stopped" in err
-    assert "exited with code" not in err, err
-    assert out.strip().splitlines()[-1] == f"bag: {output}"
-    leftovers = subprocess.run(["pgrep", "-f", str(extra)], capture_output=True, text=True).stdout.split()
-    assert leftovers == []
-    with AnyReader([output]) as reader:
-        assert sum(c.msgcount for c in reader.connections if c.topic == "/odom") > 0
 
 
 def test_a_run_past_its_timeout_is_stopped_and_fails(tmp_path):
