@@ -34,8 +34,11 @@ difference.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
+from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D
 from .kinematics import BodyTwist, Slip
 from .tracker import (
@@ -56,29 +59,50 @@ RULES: tuple[tuple[tuple[float, float, float], ...], ...] = (
 """RULES[E][EC] = (dKp, dKi, dKd) with sets indexed N = 0, Z = 1, P = 2."""
 
 
-def memberships(value: float) -> tuple[float, float, float]:
+def memberships(value: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real]:
     """Degrees of N, Z, P for a normalised input (clipped to [-1, 1]); they sum to 1."""
-    x = min(max(value, -1.0), 1.0)
-    if x < 0.0:
-        return -x, 1.0 + x, 0.0
-    return 0.0, 1.0 - x, x
+    x = xp.minimum(xp.maximum(value, -1.0), 1.0)
+    negative = x < 0.0
+    return xp.where(negative, -x, 0.0), xp.where(negative, 1.0 + x, 1.0 - x), xp.where(negative, 0.0, x)
 
 
-def gain_increments(error: float, rate: float) -> tuple[float, float, float]:
+def gain_increments(error: Real, rate: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real]:
     """Weighted-average (dKp, dKi, dKd) of the nine rules for normalised inputs."""
-    e_sets = memberships(error)
-    r_sets = memberships(rate)
-    totals = [0.0, 0.0, 0.0]
+    e_sets = memberships(error, xp)
+    r_sets = memberships(rate, xp)
+    totals: list[Real] = [0.0, 0.0, 0.0]
     for i, e_degree in enumerate(e_sets):
-        if e_degree == 0.0:
-            continue
         for j, r_degree in enumerate(r_sets):
             weight = e_degree * r_degree
-            if weight == 0.0:
+            # A rule of weight zero adds nothing (at most a signed zero).
+            if not xp.any(weight != 0.0):
                 continue
             for k, increment in enumerate(RULES[i][j]):
-                totals[k] += weight * increment
+                totals[k] = totals[k] + weight * increment
     return totals[0], totals[1], totals[2]
+
+
+def pid_step(error: Real, integral: Real, rate: Real, last_error: Real, has_last: Any, dt: Real, kp: Real,
+             ki: Real, kd: Real, error_scale: Real, rate_scale: Real, rate_filter: Real, integral_limit: Real,
+             tuning_range: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real]:
+    """One step of a fuzzy-scheduled PID channel on floats or arrays: the output, the new
+    integral and the new filtered error rate (updated only with a previous error and dt > 0)."""
+    moving = has_last & (dt > 0.0)
+    safe_dt = xp.where(moving, dt, 1.0)
+    a = safe_dt / (rate_filter + safe_dt)
+    rate = xp.where(moving, rate + a * ((error - last_error) / safe_dt - rate), rate)
+    integral = xp.minimum(xp.maximum(integral + error * dt, -integral_limit), integral_limit)
+    d_kp, d_ki, d_kd = gain_increments(error / error_scale, rate / rate_scale, xp)
+    return (kp * (1.0 + tuning_range * d_kp) * error + ki * (1.0 + tuning_range * d_ki) * integral
+            + kd * (1.0 + tuning_range * d_kd) * rate), integral, rate
+
+
+def fuzzy_pid_law(x_e: Real, y_e: Real, theta_e: Real, v_r: Real, omega_r: Real, lateral_weight: Real,
+                  longitudinal: Callable[[Real], Real], heading: Callable[[Real], Real],
+                  xp: Math = SCALAR) -> tuple[Real, Real]:
+    """The demanded twist ``(v_r cos(theta_e) + PID_x(x_e), omega_r + PID_h(theta_e + c_y y_e))``
+    with the two channels' steps as callables."""
+    return v_r * xp.cos(theta_e) + longitudinal(x_e), omega_r + heading(theta_e + lateral_weight * y_e)
 
 
 @dataclass(frozen=True)
@@ -138,16 +162,13 @@ class _FuzzyPidChannel:
 
     def update(self, error: float, dt: float) -> float:
         g = self.gains
-        if self.last_error is not None and dt > 0.0:
-            a = dt / (self.config.rate_filter + dt)
-            self.rate += a * ((error - self.last_error) / dt - self.rate)
+        cfg = self.config
+        last = self.last_error
+        output, self.integral, self.rate = pid_step(
+            error, self.integral, self.rate, 0.0 if last is None else last, last is not None, dt, g.kp, g.ki, g.kd,
+            g.error_scale, g.rate_scale, cfg.rate_filter, cfg.integral_limit, cfg.tuning_range)
         self.last_error = error
-        limit = self.config.integral_limit
-        self.integral = min(max(self.integral + error * dt, -limit), limit)
-        d_kp, d_ki, d_kd = gain_increments(error / g.error_scale, self.rate / g.rate_scale)
-        span = self.config.tuning_range
-        return (g.kp * (1.0 + span * d_kp) * error + g.ki * (1.0 + span * d_ki) * self.integral
-                + g.kd * (1.0 + span * d_kd) * self.rate)
+        return output
 
 
 class FuzzyPidTracker(CommandHistory):
@@ -174,8 +195,9 @@ class FuzzyPidTracker(CommandHistory):
         error = tracking_error(pose, reference, slip.sigma)
         # The first step's dt is not a measured interval (CommandHistory): integrate nothing over it.
         step = dt if self.started else 0.0
-        v = reference.v * math.cos(error.yaw) + self._longitudinal.update(error.x, step)
-        omega = reference.omega + self._heading.update(error.yaw + self.config.lateral_weight * error.y, step)
-        demanded = BodyTwist(v, omega)
+        demanded = BodyTwist(*fuzzy_pid_law(error.x, error.y, error.yaw, reference.v, reference.omega,
+                                            self.config.lateral_weight,
+                                            lambda e: self._longitudinal.update(e, step),
+                                            lambda e: self._heading.update(e, step)))
         wheels, twist, report = self.command(demanded, slip, self.mapping, dt)
         return TrackerOutput(wheels, twist, demanded, error, (math.nan, math.nan), slip, report)

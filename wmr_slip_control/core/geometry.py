@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .arraymath import SCALAR, Math, Real
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -16,12 +18,10 @@ class Pose2D(NamedTuple):
     yaw: float
 
 
-def wrap_angle(angle: float) -> float:
-    """Map an angle in radians to the interval (-pi, pi]."""
-    wrapped = math.fmod(angle + math.pi, TWO_PI)
-    if wrapped <= 0.0:
-        wrapped += TWO_PI
-    return wrapped - math.pi
+def wrap_angle(angle: Real, xp: Math = SCALAR) -> Real:
+    """Map an angle in radians to the interval (-pi, pi] (floats or arrays, see :mod:`.arraymath`)."""
+    wrapped = xp.fmod(angle + math.pi, TWO_PI)
+    return xp.where(wrapped <= 0.0, wrapped + TWO_PI, wrapped) - math.pi
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:

@@ -20,6 +20,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from .arraymath import SCALAR, Math, Real
+
 DEFAULT_MIN_TRACTION = 0.1
 """Smallest ``1 - s`` the inverse kinematics divides by: a slip estimate of 0.95 would
 otherwise ask for twenty times the wheel speed, and 1.0 for an infinite one."""
@@ -76,12 +78,24 @@ class Slip(NamedTuple):
 NO_SLIP = Slip(0.0, 0.0, 0.0)
 
 
+def wheel_twist(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip_left: Real,
+                slip_right: Real) -> tuple[Real, Real]:
+    """Paper Eq. 5 on floats or arrays: ``(M, omega)`` for wheel speeds (rad/s) under slip."""
+    v_left = r * wheel_left * (1.0 - slip_left)
+    v_right = r * wheel_right * (1.0 - slip_right)
+    return 0.5 * (v_left + v_right), (v_right - v_left) / b
+
+
+def slip_velocity(forward: Real, sigma: Real, c: Real, s: Real) -> tuple[Real, Real]:
+    """Paper Eq. 12 on floats or arrays: ``(dX/dt, dY/dt)`` for forward speed M, lateral slip
+    sigma and ``c, s = cos(yaw), sin(yaw)``."""
+    return forward * (c + sigma * s), forward * (s - sigma * c)
+
+
 def forward_kinematics(wheels: WheelSpeeds, slip: Slip, geometry: SkidSteerGeometry) -> BodyTwist:
     """Body twist produced by the wheel speeds under slip (paper Eq. 5)."""
-    r = geometry.wheel_radius
-    v_left = r * wheels.left * (1.0 - slip.left)
-    v_right = r * wheels.right * (1.0 - slip.right)
-    return BodyTwist(0.5 * (v_left + v_right), (v_right - v_left) / geometry.track_width)
+    return BodyTwist(*wheel_twist(geometry.wheel_radius, geometry.track_width, wheels.left, wheels.right,
+                                  slip.left, slip.right))
 
 
 def pose_rate(yaw: float, twist: BodyTwist, sigma: float) -> tuple[float, float, float]:
@@ -89,14 +103,21 @@ def pose_rate(yaw: float, twist: BodyTwist, sigma: float) -> tuple[float, float,
 
     ``X' = M (cos yaw + sigma sin yaw)``, ``Y' = M (sin yaw - sigma cos yaw)``.
     """
-    c = math.cos(yaw)
-    s = math.sin(yaw)
-    return twist.v * (c + sigma * s), twist.v * (s - sigma * c), twist.omega
+    dx, dy = slip_velocity(twist.v, sigma, math.cos(yaw), math.sin(yaw))
+    return dx, dy, twist.omega
 
 
-def traction(slip: float, min_traction: float = DEFAULT_MIN_TRACTION) -> float:
+def traction(slip: Real, min_traction: Real = DEFAULT_MIN_TRACTION, xp: Math = SCALAR) -> Real:
     """``1 - slip`` kept at or above ``min_traction`` so that dividing by it stays finite."""
-    return max(1.0 - slip, min_traction)
+    return xp.maximum(1.0 - slip, min_traction)
+
+
+def wheel_speeds_for(r: Real, b: Real, v: Real, omega: Real, traction_left: Real,
+                     traction_right: Real) -> tuple[Real, Real]:
+    """Paper Eq. 35 on floats or arrays: the wheel speeds (rad/s) for twist ``(v, omega)`` with
+    the given ``1 - s`` per side."""
+    half_turn = 0.5 * b * omega
+    return (v - half_turn) / (r * traction_left), (v + half_turn) / (r * traction_right)
 
 
 def inverse_kinematics(
@@ -110,12 +131,9 @@ def inverse_kinematics(
     ``omega_L = (v - b omega / 2) / (r (1 - s_L))``, ``omega_R = (v + b omega / 2) / (r (1 - s_R))``,
     with each ``1 - s`` bounded below by ``min_traction``.
     """
-    half_turn = 0.5 * geometry.track_width * twist.omega
-    r = geometry.wheel_radius
-    return WheelSpeeds(
-        (twist.v - half_turn) / (r * traction(slip_estimate.left, min_traction)),
-        (twist.v + half_turn) / (r * traction(slip_estimate.right, min_traction)),
-    )
+    return WheelSpeeds(*wheel_speeds_for(geometry.wheel_radius, geometry.track_width, twist.v, twist.omega,
+                                         traction(slip_estimate.left, min_traction),
+                                         traction(slip_estimate.right, min_traction)))
 
 
 def compensated_forward_kinematics(
@@ -126,9 +144,12 @@ def compensated_forward_kinematics(
 ) -> BodyTwist:
     """The twist the controller believes ``wheels`` produce: the exact inverse of
     :func:`inverse_kinematics`, with the same traction bound."""
-    bounded = Slip(
-        1.0 - traction(slip_estimate.left, min_traction),
-        1.0 - traction(slip_estimate.right, min_traction),
-        slip_estimate.sigma,
-    )
-    return forward_kinematics(wheels, bounded, geometry)
+    return BodyTwist(*believed_twist(geometry.wheel_radius, geometry.track_width, wheels.left, wheels.right,
+                                     traction(slip_estimate.left, min_traction),
+                                     traction(slip_estimate.right, min_traction)))
+
+
+def believed_twist(r: Real, b: Real, wheel_left: Real, wheel_right: Real, traction_left: Real,
+                   traction_right: Real) -> tuple[Real, Real]:
+    """:func:`compensated_forward_kinematics` on floats or arrays, from the bounded ``1 - s``."""
+    return wheel_twist(r, b, wheel_left, wheel_right, 1.0 - traction_left, 1.0 - traction_right)

@@ -30,8 +30,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
+from .arraymath import SCALAR, Math, Real
 from .kinematics import WheelSpeeds
 
 
@@ -68,52 +69,76 @@ class LimitReport(NamedTuple):
 
 def limit_speed(command: WheelSpeeds, max_wheel_speed: float) -> tuple[WheelSpeeds, float]:
     """Scale both sides so that neither exceeds ``max_wheel_speed``; returns the factor."""
-    peak = max(abs(command.left), abs(command.right))
-    if peak <= max_wheel_speed:
-        return command, 1.0
-    scale = max_wheel_speed / peak
-    return WheelSpeeds(command.left * scale, command.right * scale), scale
+    left, right, scale = speed_limited(command.left, command.right, max_wheel_speed)
+    return (command, 1.0) if scale == 1.0 else (WheelSpeeds(left, right), scale)
 
 
-def scale_interval(value: float, lower: float, upper: float) -> tuple[float, float]:
+def speed_limited(left: Real, right: Real, max_wheel_speed: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real]:
+    """:func:`limit_speed` on floats or arrays (see :mod:`.arraymath`): the sides and the factor."""
+    peak = xp.maximum(abs(left), abs(right))
+    within = peak <= max_wheel_speed
+    if xp.all(within):
+        return left, right, 1.0
+    scale = xp.where(within, 1.0, max_wheel_speed / xp.where(within, 1.0, peak))
+    return xp.where(within, left, left * scale), xp.where(within, right, right * scale), scale
+
+
+def scale_interval(value: Real, lower: Real, upper: Real, xp: Math = SCALAR) -> tuple[Real, Real]:
     """Interval of ``s`` with ``lower <= s * value <= upper`` (empty when its low end exceeds its
     high end)."""
-    if value == 0.0:
-        return (-math.inf, math.inf) if lower <= 0.0 <= upper else (math.inf, -math.inf)
-    low = lower / value
-    high = upper / value
-    return (low, high) if value > 0.0 else (high, low)
+    zero = value == 0.0
+    contains = (lower <= 0.0) & (upper >= 0.0)
+    safe = xp.where(zero, 1.0, value)
+    low = lower / safe
+    high = upper / safe
+    positive = value > 0.0
+    return (xp.where(zero, xp.where(contains, -math.inf, math.inf), xp.where(positive, low, high)),
+            xp.where(zero, xp.where(contains, math.inf, -math.inf), xp.where(positive, high, low)))
+
+
+def feasible_scale(values: Sequence[Real], lowers: Sequence[Real], uppers: Sequence[Real],
+                   xp: Math = SCALAR) -> tuple[Real, Real]:
+    """:func:`largest_scale` on floats or arrays: the high end of the feasible interval and whether
+    it is feasible."""
+    low: Real = 0.0
+    high: Real = 1.0
+    for x, lo, hi in zip(values, lowers, uppers, strict=True):
+        interval = scale_interval(x, lo, hi, xp)
+        low = xp.maximum(low, interval[0])
+        high = xp.minimum(high, interval[1])
+    return high, low <= high
 
 
 def largest_scale(values: Sequence[float], lowers: Sequence[float], uppers: Sequence[float]) -> float | None:
     """Largest ``s`` in ``[0, 1]`` with ``lowers[i] <= s * values[i] <= uppers[i]`` for every ``i``,
     or None when there is none."""
-    intervals = [scale_interval(x, lo, hi) for x, lo, hi in zip(values, lowers, uppers, strict=True)]
-    low = max(*(interval[0] for interval in intervals), 0.0)
-    high = min(*(interval[1] for interval in intervals), 1.0)
-    return high if low <= high else None
+    high, feasible = feasible_scale(values, lowers, uppers)
+    return high if feasible else None
 
 
-def largest_scale_from_zero(values: Sequence[float], lowers: Sequence[float], uppers: Sequence[float]) -> float:
+def largest_scale_from_zero(values: Sequence[Real], lowers: Sequence[Real], uppers: Sequence[Real],
+                            xp: Math = SCALAR) -> Real:
     """:func:`largest_scale` for bounds that hold at zero (``lowers[i] <= 0 <= uppers[i]``): ``s = 0``
     is then feasible, every interval contains it, and the answer is the smallest high end (or 1)."""
-    return min(*(scale_interval(x, lo, hi)[1] for x, lo, hi in zip(values, lowers, uppers, strict=True)), 1.0)
+    high: Real = 1.0
+    for x, lo, hi in zip(values, lowers, uppers, strict=True):
+        high = xp.minimum(high, scale_interval(x, lo, hi, xp)[1])
+    return high
 
 
-def blend(previous: Sequence[float], target: Sequence[float], lowers: Sequence[float],
-          uppers: Sequence[float]) -> tuple[tuple[float, ...], float]:
+def blend(previous: Sequence[Real], target: Sequence[Real], lowers: Sequence[Real],
+          uppers: Sequence[Real], xp: Math = SCALAR) -> tuple[tuple[Real, ...], Real]:
     """``previous + mu (target - previous)`` with the largest ``mu`` in ``[0, 1]`` that keeps each
     component's change within ``[lowers[i], uppers[i]]`` (bounds containing zero); returns the point
     and ``mu``."""
     changes = [t - p for t, p in zip(target, previous, strict=True)]
-    mu = largest_scale_from_zero(changes, lowers, uppers)
-    if mu == 0.0:
-        # A change that overflowed to inf allows mu = 0 exactly; 0 * inf would be NaN.
-        return tuple(previous), mu
-    return tuple(p + mu * change for p, change in zip(previous, changes)), mu
+    mu = largest_scale_from_zero(changes, lowers, uppers, xp)
+    # A change that overflowed to inf allows mu = 0 exactly; 0 * inf would be NaN.
+    stopped = mu == 0.0
+    return tuple(xp.where(stopped, p, p + mu * change) for p, change in zip(previous, changes)), mu
 
 
-def parallel(a: Sequence[float], b: Sequence[float]) -> bool:
+def parallel(a: Sequence[Real], b: Sequence[Real], xp: Math = SCALAR) -> Any:
     """Whether two plane vectors lie on one line through the origin, i.e. give the same curvature:
     ``|a0 b1 - a1 b0| <= 1e-12 max(1, |a0 b1| + |a1 b0|)``.
 
@@ -122,29 +147,47 @@ def parallel(a: Sequence[float], b: Sequence[float]) -> bool:
     counts as parallel to any other."""
     cross = a[0] * b[1] - a[1] * b[0]
     size = abs(a[0]) * abs(b[1]) + abs(a[1]) * abs(b[0])
-    if math.isfinite(size):
-        return abs(cross) <= 1e-12 * max(1.0, size)
+    direct = abs(cross) <= 1e-12 * xp.maximum(1.0, size)
+    overflowed = xp.logical_not(xp.isfinite(size))
+    if not xp.any(overflowed):
+        return direct
     # The products overflowed (|a| |b| > 1e308): the same relative test on unit-sized vectors.
-    size_a = max(abs(a[0]), abs(a[1]))
-    size_b = max(abs(b[0]), abs(b[1]))
-    if not (math.isfinite(size_a) and math.isfinite(size_b)):
-        return False
-    return parallel((a[0] / size_a, a[1] / size_a), (b[0] / size_b, b[1] / size_b))
+    size_a = xp.maximum(abs(a[0]), abs(a[1]))
+    size_b = xp.maximum(abs(b[0]), abs(b[1]))
+    finite = xp.isfinite(size_a) & xp.isfinite(size_b)
+    unit_a = xp.where(finite & (size_a > 0.0), size_a, 1.0)
+    unit_b = xp.where(finite & (size_b > 0.0), size_b, 1.0)
+    scaled = parallel((a[0] / unit_a, a[1] / unit_a), (b[0] / unit_b, b[1] / unit_b), xp)
+    return xp.where(overflowed, finite & scaled, direct)
 
 
 def limit_accel(command: WheelSpeeds, previous: WheelSpeeds, max_step: float) -> tuple[WheelSpeeds, float, bool]:
     """Keep each side within ``max_step`` (rad/s) of ``previous``; returns the command, the
     factor applied and whether the curvature was kept."""
-    if abs(command.left - previous.left) <= max_step and abs(command.right - previous.right) <= max_step:
-        return command, 1.0, True
-    scale = largest_scale(command, (previous.left - max_step, previous.right - max_step),
-                          (previous.left + max_step, previous.right + max_step))
-    if scale is not None:
-        return WheelSpeeds(command.left * scale, command.right * scale), scale, True
-    point, mu = blend(previous, command, (-max_step, -max_step), (max_step, max_step))
-    limited = WheelSpeeds(*point)
+    left, right, scale, kept = accel_limited(command.left, command.right, previous.left, previous.right, max_step)
+    return (command if scale == 1.0 else WheelSpeeds(left, right)), scale, bool(kept)
+
+
+def accel_limited(left: Real, right: Real, previous_left: Real, previous_right: Real, max_step: Real,
+                  xp: Math = SCALAR) -> tuple[Real, Real, Real, Any]:
+    """:func:`limit_accel` on floats or arrays: the sides, the factor and whether the curvature
+    was kept."""
+    within = (abs(left - previous_left) <= max_step) & (abs(right - previous_right) <= max_step)
+    if xp.all(within):
+        return left, right, 1.0, True
+    scale, feasible = feasible_scale((left, right), (previous_left - max_step, previous_right - max_step),
+                                     (previous_left + max_step, previous_right + max_step), xp)
+    common = within | feasible
+    if xp.all(common):
+        return (xp.where(within, left, left * scale), xp.where(within, right, right * scale),
+                xp.where(within, 1.0, scale), True)
+    point, mu = blend((previous_left, previous_right), (left, right), (-max_step, -max_step),
+                      (max_step, max_step), xp)
     # A blend between parallel commands (a pure slow-down or a reversal) keeps the curvature.
-    return limited, mu, parallel(limited, command)
+    kept = parallel(point, (left, right), xp)
+    return (xp.where(within, left, xp.where(feasible, left * scale, point[0])),
+            xp.where(within, right, xp.where(feasible, right * scale, point[1])),
+            xp.where(within, 1.0, xp.where(feasible, scale, mu)), common | kept)
 
 
 def limit_wheel_command(
@@ -161,8 +204,21 @@ def limit_wheel_command(
         raise ValueError(f"wheel command must be finite, got {command!r}")
     if not math.isinf(limits.max_wheel_accel) and not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"acceleration limiting needs a positive time step, got dt={dt!r}")
-    limited, speed_scale = limit_speed(command, limits.max_wheel_speed)
-    if math.isinf(limits.max_wheel_accel):
-        return limited, LimitReport(speed_scale, 1.0, True)
-    limited, accel_scale, kept = limit_accel(limited, previous, limits.max_wheel_accel * dt)
-    return limited, LimitReport(speed_scale, accel_scale, kept)
+    left, right, speed_scale, accel_scale, kept = wheel_command_limited(
+        command.left, command.right, previous.left, previous.right, limits.max_wheel_speed, limits.max_wheel_accel, dt)
+    limited = command if speed_scale == 1.0 and accel_scale == 1.0 else WheelSpeeds(left, right)
+    return limited, LimitReport(speed_scale, accel_scale, bool(kept))
+
+
+def wheel_command_limited(left: Real, right: Real, previous_left: Real, previous_right: Real, max_wheel_speed: Real,
+                          max_wheel_accel: Real, dt: Real,
+                          xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Any]:
+    """:func:`limit_wheel_command` on floats or arrays, unchecked: the sides, the speed and
+    acceleration factors and whether the curvature was kept. An infinite acceleration limit
+    lets every change through."""
+    left, right, speed_scale = speed_limited(left, right, max_wheel_speed, xp)
+    if xp.all(xp.isinf(max_wheel_accel)):
+        return left, right, speed_scale, 1.0, True
+    left, right, accel_scale, kept = accel_limited(left, right, previous_left, previous_right,
+                                                   max_wheel_accel * dt, xp)
+    return left, right, speed_scale, accel_scale, kept

@@ -47,6 +47,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from .arraymath import SCALAR, Math, Real
 from .geometry import wrap_angle
 from .kinematics import SkidSteerGeometry, Slip
 
@@ -162,8 +163,93 @@ class ObserverDivergedError(ObserverStepError):
     starts again."""
 
 
+def channel_step(estimate: Real, measured: Real, model_rate: Real, switching_gain: Real, linear_gain: Real,
+                 dt: Real, angular: bool, implicit: bool, xp: Math = SCALAR) -> tuple[Real, Real]:
+    """One step of a sliding-mode channel (see the module docstring), on floats or arrays:
+    the new estimate and the injection actually applied over the step."""
+    predicted = estimate + dt * model_rate
+    innovation = measured - predicted
+    if angular:
+        innovation = wrap_angle(innovation, xp)
+    if implicit:
+        layer = dt * switching_gain
+        residual = xp.where(abs(innovation) <= layer, 0.0,
+                            (innovation - xp.copysign(layer, innovation)) / (1.0 + dt * linear_gain))
+        injection = (innovation - residual) / dt
+    else:
+        injection = xp.copysign(switching_gain, innovation) + linear_gain * innovation
+    return predicted + dt * injection, injection
+
+
+GainConstants = tuple[Real, Real, Real, Real, Real, Real, Real, Real]
+"""The observer's parameters in its gain formulas, as :func:`observer_channels` takes them:
+``(margin 2r/b, 1 - slip_min, yaw_gain_floor, margin, sigma_max, position_gain_floor, linear_gain, b)``."""
+
+
+def gain_constants(config: ObserverConfig) -> GainConstants:
+    """:data:`GainConstants` of ``config``; the products are the leading factors of the gain
+    formulas, so the gains are bit-identical wherever they are computed."""
+    b = config.geometry.track_width
+    return (config.gain_margin * (2.0 * config.geometry.wheel_radius / b), 1.0 - config.slip_min,
+            config.yaw_gain_floor, config.gain_margin, config.sigma_max, config.position_gain_floor,
+            config.linear_gain, b)
+
+
+def observer_channels(estimates: tuple[Real, Real, Real, Real], last_yaw: Real, x: Real, y: Real, yaw: Real,
+                      speed: Real, wheel_left: Real, wheel_right: Real, dt: Real, constants: GainConstants,
+                      implicit: bool, xp: Math = SCALAR) -> tuple[tuple[Real, Real, Real, Real], Real, Real, Real]:
+    """Steps the four channels (right yaw, left yaw, X, Y) with the gains of Eq. 25-27 at this
+    measurement; returns their new estimates, ``u_R``, ``u_L`` and the lateral combination
+    ``u_X sin - u_Y cos`` (``M sigma``) at the mid-step heading."""
+    yaw_slope, traction_bound, yaw_floor, margin, sigma_max, position_floor, l2, b = constants
+    yaw_mid = last_yaw + 0.5 * wrap_angle(yaw - last_yaw, xp)
+    c = xp.cos(yaw_mid)
+    s = xp.sin(yaw_mid)
+    gain_right = yaw_slope * abs(wheel_right) * traction_bound + yaw_floor
+    gain_left = yaw_slope * abs(wheel_left) * traction_bound + yaw_floor
+    gain_position = margin * abs(speed) * sigma_max + position_floor
+    two_m_over_b = 2.0 * speed / b
+    right, u_right = channel_step(estimates[0], yaw, -two_m_over_b, gain_right, l2, dt, True, implicit, xp)
+    left, u_left = channel_step(estimates[1], yaw, two_m_over_b, gain_left, l2, dt, True, implicit, xp)
+    x_hat, u_x = channel_step(estimates[2], x, speed * c, gain_position, l2, dt, False, implicit, xp)
+    y_hat, u_y = channel_step(estimates[3], y, speed * s, gain_position, l2, dt, False, implicit, xp)
+    return (right, left, x_hat, y_hat), u_right, u_left, u_x * s - u_y * c
+
+
+Filtered = list[Real]
+"""The low-pass filter state ``[u_R, w_R, u_L, w_L, M sigma, M]``."""
+
+
+def filter_step(filtered: Filtered, a: Real, u_right: Real, wheel_right: Real, u_left: Real, wheel_left: Real,
+                lateral_input: Real, speed: Real) -> Filtered:
+    """The next state of the common low-pass filter of the injections and their denominators,
+    with ``a = dt / (filter_time_constant + dt)``."""
+    u_r, w_r, u_l, w_l, lateral, speed_f = filtered
+    return [u_r + a * (u_right - u_r), w_r + a * (wheel_right - w_r), u_l + a * (u_left - u_l),
+            w_l + a * (wheel_left - w_l), lateral + a * (lateral_input - lateral), speed_f + a * (speed - speed_f)]
+
+
+def filtered_slip(filtered: Filtered, held: tuple[Real, Real, Real], b_over_2r: Real, config: ObserverConfig,
+                  xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real, Real]:
+    """Slip ratios of the filtered quantities, clamped; an unobservable one holds its ``held``
+    value. Returns (left, right, sigma) and whether each was observable."""
+    u_r, w_r, u_l, w_l, lateral, speed_f = filtered
+    right_ok = abs(w_r) >= config.min_wheel_speed
+    left_ok = abs(w_l) >= config.min_wheel_speed
+    sigma_ok = abs(speed_f) >= config.min_forward_speed
+    low, high = config.slip_min, config.slip_max
+    sigma_max = config.sigma_max
+    slip_right = xp.where(right_ok, xp.minimum(xp.maximum(1.0 - b_over_2r * u_r / xp.where(right_ok, w_r, 1.0), low),
+                                               high), held[1])
+    slip_left = xp.where(left_ok, xp.minimum(xp.maximum(1.0 + b_over_2r * u_l / xp.where(left_ok, w_l, 1.0), low),
+                                             high), held[0])
+    sigma = xp.where(sigma_ok, xp.minimum(xp.maximum(lateral / xp.where(sigma_ok, speed_f, 1.0), -sigma_max),
+                                          sigma_max), held[2])
+    return slip_left, slip_right, sigma, left_ok, right_ok, sigma_ok
+
+
 class _Channel:
-    """One sliding-mode channel; returns the injection actually applied over the step."""
+    """One sliding-mode channel's estimate (see :func:`channel_step`)."""
 
     __slots__ = ("estimate", "angular", "implicit")
 
@@ -171,23 +257,6 @@ class _Channel:
         self.estimate = initial
         self.angular = angular
         self.implicit = implicit
-
-    def update(self, measured: float, model_rate: float, switching_gain: float,
-               linear_gain: float, dt: float) -> float:
-        predicted = self.estimate + dt * model_rate
-        innovation = measured - predicted
-        if self.angular:
-            innovation = wrap_angle(innovation)
-        if self.implicit:
-            if abs(innovation) <= dt * switching_gain:
-                residual = 0.0
-            else:
-                residual = (innovation - math.copysign(dt * switching_gain, innovation)) / (1.0 + dt * linear_gain)
-            injection = (innovation - residual) / dt
-        else:
-            injection = math.copysign(switching_gain, innovation) + linear_gain * innovation
-        self.estimate = predicted + dt * injection
-        return injection
 
 
 class SlidingModeSlipObserver:
@@ -199,11 +268,8 @@ class SlidingModeSlipObserver:
         b = config.geometry.track_width
         self._two_r_over_b = 2.0 * r / b
         self._b_over_2r = b / (2.0 * r)
-        # Unpacked at once in the hot path, cheaper than as many attribute reads; the products
-        # are the leading factors of the gain formulas, so the gains stay bit-identical.
-        self._gain_constants = (config.gain_margin * self._two_r_over_b, 1.0 - config.slip_min,
-                                config.yaw_gain_floor, config.gain_margin, config.sigma_max,
-                                config.position_gain_floor, config.linear_gain, b)
+        self._gain_constants = gain_constants(config)
+        self._implicit = config.discretisation == "implicit"
         self.reset()
 
     def reset(self) -> None:
@@ -241,30 +307,30 @@ class SlidingModeSlipObserver:
             raise ObserverStepError(
                 f"observer input stamp {m.stamp_ns} ns is not after the previous {self._last_stamp_ns} ns")
         dt = (m.stamp_ns - self._last_stamp_ns) * 1e-9
-        yaw_mid = self._last_yaw + 0.5 * wrap_angle(m.yaw - self._last_yaw)
-        c = math.cos(yaw_mid)
-        s = math.sin(yaw_mid)
-        right, left, x_channel, y_channel = self._channels
-        before = (right.estimate, left.estimate, x_channel.estimate, y_channel.estimate)
-        u_right, u_left, lateral = self._injections(m, dt, c, s)
-        filtered = self._filter(m, u_right, u_left, lateral, dt)
-        u_r, w_r, u_l, w_l, lateral_f, speed_f = filtered
+        channels = self._channels
+        estimates, u_right, u_left, lateral = observer_channels(
+            (channels[0].estimate, channels[1].estimate, channels[2].estimate, channels[3].estimate), self._last_yaw,
+            m.x, m.y, m.yaw, m.forward_speed, m.wheel_left, m.wheel_right, dt, self._gain_constants, self._implicit)
+        filtered = filter_step(self._filtered, dt / (self.config.filter_time_constant + dt), u_right, m.wheel_right,
+                               u_left, m.wheel_left, lateral, m.forward_speed)
         # One test instead of ten: the sum is non-finite when a term is, and when the terms come
         # within a factor of ten of overflow, which is divergence too.
-        if not math.isfinite(u_r + w_r + u_l + w_l + lateral_f + speed_f + right.estimate + left.estimate
-                             + x_channel.estimate + y_channel.estimate):
-            right.estimate, left.estimate, x_channel.estimate, y_channel.estimate = before
+        if not math.isfinite(sum(filtered) + sum(estimates)):
             raise ObserverDivergedError(
                 f"observer diverged at stamp {m.stamp_ns} ns (explicit form with dt * linear_gain = "
                 f"{dt * self.config.linear_gain:.3g} > 2?); state kept, reset() to start again")
+        for channel, estimate in zip(channels, estimates):
+            channel.estimate = estimate
         self._filtered = filtered
         self._last_stamp_ns = m.stamp_ns
         self._last_yaw = m.yaw
-        self._estimate = self._estimate_from(m.stamp_ns, filtered)
+        held = self._estimate
+        self._estimate = SlipEstimate(m.stamp_ns, *filtered_slip(filtered, (held.left, held.right, held.sigma),
+                                                                 self._b_over_2r, self.config))
         return self._estimate
 
     def _start(self, m: ObserverInput) -> SlipEstimate:
-        implicit = self.config.discretisation == "implicit"
+        implicit = self._implicit
         self._channels = (_Channel(m.yaw, True, implicit), _Channel(m.yaw, True, implicit),
                           _Channel(m.x, False, implicit), _Channel(m.y, False, implicit))
         k = self._two_r_over_b
@@ -274,52 +340,6 @@ class SlidingModeSlipObserver:
         self._last_yaw = m.yaw
         self._estimate = SlipEstimate(m.stamp_ns, 0.0, 0.0, 0.0, False, False, False)
         return self._estimate
-
-    def _injections(self, m: ObserverInput, dt: float, c: float, s: float) -> tuple[float, float, float]:
-        """Steps the four channels with the gains of Eq. 25-27 at this measurement; returns
-        ``u_R``, ``u_L`` and the lateral combination ``u_X sin - u_Y cos`` (``M sigma``)."""
-        yaw_slope, traction_bound, yaw_floor, margin, sigma_max, position_floor, l2, b = self._gain_constants
-        speed = m.forward_speed
-        gain_right = yaw_slope * abs(m.wheel_right) * traction_bound + yaw_floor
-        gain_left = yaw_slope * abs(m.wheel_left) * traction_bound + yaw_floor
-        gain_position = margin * abs(speed) * sigma_max + position_floor
-        two_m_over_b = 2.0 * speed / b
-        assert self._channels is not None, "update() starts the channels before it steps them"
-        right, left, x_channel, y_channel = self._channels
-        u_right = right.update(m.yaw, -two_m_over_b, gain_right, l2, dt)
-        u_left = left.update(m.yaw, two_m_over_b, gain_left, l2, dt)
-        u_x = x_channel.update(m.x, speed * c, gain_position, l2, dt)
-        u_y = y_channel.update(m.y, speed * s, gain_position, l2, dt)
-        return u_right, u_left, u_x * s - u_y * c
-
-    def _filter(self, m: ObserverInput, u_right: float, u_left: float, lateral_input: float,
-                dt: float) -> list[float]:
-        """The next state of the common low-pass filter of the injections and their denominators."""
-        a = dt / (self.config.filter_time_constant + dt)
-        u_r, w_r, u_l, w_l, lateral, speed_f = self._filtered
-        u_r += a * (u_right - u_r)
-        w_r += a * (m.wheel_right - w_r)
-        u_l += a * (u_left - u_l)
-        w_l += a * (m.wheel_left - w_l)
-        lateral += a * (lateral_input - lateral)
-        speed_f += a * (m.forward_speed - speed_f)
-        return [u_r, w_r, u_l, w_l, lateral, speed_f]
-
-    def _estimate_from(self, stamp_ns: int, filtered: list[float]) -> SlipEstimate:
-        """Slip ratios of the filtered quantities, clamped; an unobservable one holds its value."""
-        cfg = self.config
-        u_r, w_r, u_l, w_l, lateral, speed_f = filtered
-        held = self._estimate
-        right_ok = abs(w_r) >= cfg.min_wheel_speed
-        left_ok = abs(w_l) >= cfg.min_wheel_speed
-        sigma_ok = abs(speed_f) >= cfg.min_forward_speed
-        b_over_2r = self._b_over_2r
-        low, high = cfg.slip_min, cfg.slip_max
-        slip_right = min(max(1.0 - b_over_2r * u_r / w_r, low), high) if right_ok else held.right
-        slip_left = min(max(1.0 + b_over_2r * u_l / w_l, low), high) if left_ok else held.left
-        sigma_max = cfg.sigma_max
-        sigma = min(max(lateral / speed_f, -sigma_max), sigma_max) if sigma_ok else held.sigma
-        return SlipEstimate(stamp_ns, slip_left, slip_right, sigma, left_ok, right_ok, sigma_ok)
 
 
 _VALUE_FIELDS = ObserverInput._fields[1:]

@@ -23,13 +23,15 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D
-from .kinematics import SkidSteerGeometry, Slip, WheelSpeeds
+from .kinematics import SkidSteerGeometry, Slip, WheelSpeeds, slip_velocity, wheel_twist
 from .slip import SlipField
 from .timebase import NS_PER_S
 
@@ -86,6 +88,22 @@ class SensorNoise:
     def enabled(self) -> bool:
         return any((self.position_std, self.yaw_std, self.speed_std, self.yaw_rate_std, self.encoder_std))
 
+    @property
+    def stds(self) -> tuple[float, ...]:
+        """The standard deviation of each value :func:`with_noise` perturbs, in its order."""
+        return (self.position_std, self.position_std, self.yaw_std, self.speed_std, self.speed_std,
+                self.yaw_rate_std, self.encoder_std, self.encoder_std)
+
+
+NOISE_DRAWS = 8
+"""Standard normal draws per measurement, in the order of :func:`with_noise`'s values."""
+
+
+def with_noise(values: Sequence[Real], stds: Sequence[Real], draws: Real) -> tuple[Real, ...]:
+    """The measured x, y, yaw, forward and lateral speed, yaw rate and the two encoder speeds
+    with Gaussian noise: ``value + std * draw`` for each."""
+    return tuple(value + std * draw for value, std, draw in zip(values, stds, draws, strict=True))
+
 
 @dataclass(frozen=True)
 class PlantConfig:
@@ -130,64 +148,88 @@ class PlantMeasurement(NamedTuple):
     true_slip: Slip
 
 
-class _WheelMotion(NamedTuple):
-    """Closed-form speed of one side over a sub-step: ramp at the acceleration cap until
-    ``ramp_end`` (s), then exponential approach (lag > 0) or constant (no lag)."""
+def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
+                 xp: Math = SCALAR) -> tuple[Real, Real, Real, Real]:
+    """One side's wheel over a sub-step of ``h`` s with a held ``command`` (rad/s), from
+    ``speed``, under the motor ``lag`` (s) and acceleration cap ``accel`` (rad/s^2): a ramp at
+    the cap until ``ramp_end``, then an exponential approach (lag > 0) or a constant (no lag).
 
-    start: float
-    target: float
-    ramp_rate: float
-    ramp_end: float
-    lag: float
-
-    def speed(self, tau: float) -> float:
-        if tau <= self.ramp_end:
-            return self.start + self.ramp_rate * tau
-        at_ramp_end = self.start + self.ramp_rate * self.ramp_end
-        if self.lag == 0.0:
-            return at_ramp_end
-        return self.target - (self.target - at_ramp_end) * math.exp(-(tau - self.ramp_end) / self.lag)
-
-    def angle_increment(self, tau: float) -> float:
-        """Integral of the speed from 0 to ``tau``."""
-        ramp = min(tau, self.ramp_end)
-        angle = self.start * ramp + 0.5 * self.ramp_rate * ramp * ramp
-        rest = tau - ramp
-        if rest <= 0.0:
-            return angle
-        at_ramp_end = self.start + self.ramp_rate * self.ramp_end
-        if self.lag == 0.0:
-            return angle + at_ramp_end * rest
-        gap = self.target - at_ramp_end
-        return angle + self.target * rest - gap * self.lag * (1.0 - math.exp(-rest / self.lag))
-
-
-def _wheel_motion(speed: float, command: float, limits: ActuatorLimits, duration: float) -> _WheelMotion:
-    lag = limits.motor_time_constant
-    accel = limits.max_wheel_accel
+    Returns the speeds at the start, at the Simpson mid-point (see the module docstring) and at
+    the end, and the exact angle increment (rad).
+    """
+    ideal = (lag == 0.0) & xp.isinf(accel)
+    if xp.all(ideal):
+        # Without lag or acceleration cap the wheel holds its command over the whole sub-step.
+        return command, command, command, command * h
     gap = command - speed
-    if lag == 0.0 and math.isinf(accel):
-        return _WheelMotion(command, command, 0.0, 0.0, 0.0)
+    magnitude = abs(gap)
     # The rate demanded is |gap| / lag (or unbounded without lag); the cap binds while it exceeds accel.
     capped_gap = accel * lag
-    if abs(gap) <= capped_gap:
-        return _WheelMotion(speed, command, 0.0, 0.0, lag)
-    ramp_end = min((abs(gap) - capped_gap) / accel, duration)
-    return _WheelMotion(speed, command, math.copysign(accel, gap), ramp_end, lag)
+    ramping = magnitude > capped_gap
+    ramp_end = xp.where(ramping, xp.minimum((magnitude - capped_gap) / accel, h), 0.0)
+    rate = xp.where(ramping, xp.copysign(accel, gap), 0.0)
+    at_ramp_end = speed + rate * ramp_end
+    lagged = lag > 0.0
+    safe_lag = xp.where(lagged, lag, 1.0)
+    rest = h - ramp_end
+    decay = xp.exp(-rest / safe_lag)
+    end = xp.where(h <= ramp_end, speed + rate * h,
+                   xp.where(lagged, command - (command - at_ramp_end) * decay, at_ramp_end))
+    angle = speed * ramp_end + 0.5 * rate * ramp_end * ramp_end
+    travel = xp.where(rest <= 0.0, angle,
+                      xp.where(lagged, angle + command * rest - (command - at_ramp_end) * safe_lag * (1.0 - decay),
+                               angle + at_ramp_end * rest))
+    mid = (6.0 * travel / h - speed - end) * 0.25
+    return (xp.where(ideal, command, speed), xp.where(ideal, command, mid), xp.where(ideal, command, end),
+            xp.where(ideal, command * h, travel))
 
 
-def _body_rates(r: float, b: float, wheel_left: float, wheel_right: float, slip: Slip,
-                yaw: float) -> tuple[float, float, float, float, float]:
-    """(dX/dt, dY/dt, dyaw/dt, M, lateral speed): kinematics.forward_kinematics and pose_rate
-    (Eq. 5, 12) fused into one call for the integrator's inner loop (tested equal)."""
-    v_left = r * wheel_left * (1.0 - slip.left)
-    v_right = r * wheel_right * (1.0 - slip.right)
-    forward = 0.5 * (v_left + v_right)
-    c = math.cos(yaw)
-    s = math.sin(yaw)
-    sigma = slip.sigma
-    return (forward * (c + sigma * s), forward * (s - sigma * c), (v_right - v_left) / b,
-            forward, -sigma * forward)
+def _body_rates(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip: tuple[Real, Real, Real],
+                yaw: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real]:
+    """(dX/dt, dY/dt, dyaw/dt, M, lateral speed) at one RK stage: kinematics.wheel_twist and
+    slip_velocity (Eq. 5, 12) for ``slip = (left, right, sigma)``."""
+    forward, yaw_rate = wheel_twist(r, b, wheel_left, wheel_right, slip[0], slip[1])
+    sigma = slip[2]
+    dx, dy = slip_velocity(forward, sigma, xp.cos(yaw), xp.sin(yaw))
+    return dx, dy, yaw_rate, forward, -sigma * forward
+
+
+def rk4_increment(h: Real, k1: Real, k2: Real, k3: Real, k4: Real) -> Real:
+    """The classical RK4 increment ``h (k1 + 2 (k2 + k3) + k4) / 6`` over a step of ``h`` s."""
+    return h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+SlipAt = Callable[[Real, Real, Real, Real, bool], tuple[Real, Real, Real]]
+"""``(t, x, y, yaw, before) -> (left, right, sigma)``: the slip field at a pose and time."""
+
+
+def rk4_substep(x: Real, y: Real, yaw: Real, t: Real, t_end: Real, left: tuple[Real, Real, Real],
+                right: tuple[Real, Real, Real], r: Real, b: Real, slip_at: SlipAt, constant: bool,
+                spatial: bool, xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real]:
+    """One RK4 sub-step of the pose from ``t`` to ``t_end`` (s) with each side's wheel speeds at
+    the start, the mid-point and the end (``left``, ``right``); returns the new pose and the
+    integrals of the forward and lateral body speed. The slip is evaluated at each stage's pose
+    (``spatial``) or once per stage time, and only once when ``constant`` over the sub-step; the
+    last stage takes the slip just before ``t_end``, exactly at it."""
+    h = t_end - t
+    half = 0.5 * h
+    slip = slip_at(t, x, y, yaw, False)
+    k1 = _body_rates(r, b, left[0], right[0], slip, yaw, xp)
+    x2, y2, yaw2 = x + half * k1[0], y + half * k1[1], yaw + half * k1[2]
+    if not constant:
+        slip = slip_at(t + half, x2, y2, yaw2, False)
+    k2 = _body_rates(r, b, left[1], right[1], slip, yaw2, xp)
+    x3, y3, yaw3 = x + half * k2[0], y + half * k2[1], yaw + half * k2[2]
+    if spatial:
+        slip = slip_at(t + half, x3, y3, yaw3, False)
+    k3 = _body_rates(r, b, left[1], right[1], slip, yaw3, xp)
+    x4, y4, yaw4 = x + h * k3[0], y + h * k3[1], yaw + h * k3[2]
+    if not constant:
+        slip = slip_at(t_end, x4, y4, yaw4, True)
+    k4 = _body_rates(r, b, left[2], right[2], slip, yaw4, xp)
+    return (x + rk4_increment(h, k1[0], k2[0], k3[0], k4[0]), y + rk4_increment(h, k1[1], k2[1], k3[1], k4[1]),
+            yaw + rk4_increment(h, k1[2], k2[2], k3[2], k4[2]), rk4_increment(h, k1[3], k2[3], k3[3], k4[3]),
+            rk4_increment(h, k1[4], k2[4], k3[4], k4[4]))
 
 
 class SkidSteerPlant:
@@ -200,9 +242,6 @@ class SkidSteerPlant:
         # A slip that depends on time alone is the same at the two mid-point RK stages.
         self._spatial_slip = bool(slip_field.patches)
         self._events = slip_field.schedule.event_times()
-        limits = config.limits
-        # Without lag or acceleration cap a wheel holds its command over the whole sub-step.
-        self._ideal_wheels = limits.motor_time_constant == 0.0 and math.isinf(limits.max_wheel_accel)
         self._substep_ns = config.max_substep * NS_PER_S
         self._rng = np.random.default_rng(config.noise.seed)
         self.time_ns = 0
@@ -276,71 +315,34 @@ class SkidSteerPlant:
 
     def _substep(self, t: float, t_end: float, cmd_left: float, cmd_right: float) -> tuple[float, float]:
         """Advance from ``t`` to ``t_end`` (s); returns the integrals of the forward and lateral
-        body speed. The last RK stage takes the slip just before ``t_end``, exactly at it."""
+        body speed."""
         h = t_end - t
-        if self._ideal_wheels:
-            wl0 = wl_mid = wl1 = cmd_left
-            wr0 = wr_mid = wr1 = cmd_right
-            travel_left = cmd_left * h
-            travel_right = cmd_right * h
-        else:
-            limits = self.config.limits
-            left = _wheel_motion(self._speed_left, cmd_left, limits, h)
-            right = _wheel_motion(self._speed_right, cmd_right, limits, h)
-            travel_left = left.angle_increment(h)
-            travel_right = right.angle_increment(h)
-            wl0, wl1 = left.speed(0.0), left.speed(h)
-            wr0, wr1 = right.speed(0.0), right.speed(h)
-            wl_mid = (6.0 * travel_left / h - wl0 - wl1) * 0.25
-            wr_mid = (6.0 * travel_right / h - wr0 - wr1) * 0.25
-
+        limits = self.config.limits
+        lag, accel = limits.motor_time_constant, limits.max_wheel_accel
+        left = wheel_motion(self._speed_left, cmd_left, lag, accel, h)
+        right = wheel_motion(self._speed_right, cmd_right, lag, accel, h)
         geometry = self.config.geometry
-        slip_at = self.slip_field.side_slip
-        r = geometry.wheel_radius
-        b = geometry.track_width
-        half = 0.5 * h
-        x, y, yaw = self._x, self._y, self._yaw
         # Sub-steps end at every slip jump, so a slip that is constant after t is constant up to t_end.
-        constant = self.slip_field.constant_after(t)
-        slip = slip_at(t, x, y, yaw, geometry)
-        k1 = _body_rates(r, b, wl0, wr0, slip, yaw)
-        x2, y2, yaw2 = x + half * k1[0], y + half * k1[1], yaw + half * k1[2]
-        if not constant:
-            slip = slip_at(t + half, x2, y2, yaw2, geometry)
-        k2 = _body_rates(r, b, wl_mid, wr_mid, slip, yaw2)
-        x3, y3, yaw3 = x + half * k2[0], y + half * k2[1], yaw + half * k2[2]
-        if self._spatial_slip:
-            slip = slip_at(t + half, x3, y3, yaw3, geometry)
-        k3 = _body_rates(r, b, wl_mid, wr_mid, slip, yaw3)
-        x4, y4, yaw4 = x + h * k3[0], y + h * k3[1], yaw + h * k3[2]
-        if not constant:
-            slip = slip_at(t_end, x4, y4, yaw4, geometry, True)
-        k4 = _body_rates(r, b, wl1, wr1, slip, yaw4)
-        w = h / 6.0
-        self._x = x + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-        self._y = y + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-        self._yaw = yaw + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-        self._speed_left = wl1
-        self._speed_right = wr1
-        self._angle_left += travel_left
-        self._angle_right += travel_right
-        return (w * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-                w * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]))
+        self._x, self._y, self._yaw, forward, lateral = rk4_substep(
+            self._x, self._y, self._yaw, t, t_end, left[:3], right[:3], geometry.wheel_radius,
+            geometry.track_width, self._slip_at, self.slip_field.constant_after(t), self._spatial_slip)
+        self._speed_left = left[2]
+        self._speed_right = right[2]
+        self._angle_left += left[3]
+        self._angle_right += right[3]
+        return forward, lateral
+
+    def _slip_at(self, t: float, x: float, y: float, yaw: float, before: bool) -> Slip:
+        return self.slip_field.side_slip(t, x, y, yaw, self.config.geometry, before)
 
     def _measure(self, forward: float, lateral: float, yaw_rate: float,
                  encoder_left: float, encoder_right: float) -> PlantMeasurement:
         noise = self.config.noise
         x, y, yaw = self._x, self._y, self._yaw
         if noise.enabled:
-            n = self._rng.standard_normal(8)
-            x += noise.position_std * n[0]
-            y += noise.position_std * n[1]
-            yaw += noise.yaw_std * n[2]
-            forward += noise.speed_std * n[3]
-            lateral += noise.speed_std * n[4]
-            yaw_rate += noise.yaw_rate_std * n[5]
-            encoder_left += noise.encoder_std * n[6]
-            encoder_right += noise.encoder_std * n[7]
+            x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = with_noise(
+                (x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right), noise.stds,
+                self._rng.standard_normal(NOISE_DRAWS))
         true_slip = self.slip_field.side_slip(self.time_ns / NS_PER_S, self._x, self._y, self._yaw,
                                               self.config.geometry)
         return PlantMeasurement(

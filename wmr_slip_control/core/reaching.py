@@ -17,9 +17,11 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+from .arraymath import SCALAR, Math, Real
 
-def _signed_power(s: float, exponent: float) -> float:
-    return math.copysign(abs(s) ** exponent, s)
+
+def _signed_power(s: Real, exponent: Real, xp: Math) -> Real:
+    return xp.copysign(abs(s) ** exponent, s)
 
 
 def _positive(owner: str, name: str, value: float) -> None:
@@ -28,6 +30,10 @@ def _positive(owner: str, name: str, value: float) -> None:
 
 
 class ReachingLaw(Protocol):
+    """A law is a frozen dataclass whose fields, in order, are the parameters of its static
+    ``rate_of(s, *parameters, xp)``, the one implementation of ``R(s)`` for floats and arrays
+    (:mod:`.batch` stacks the fields of many laws of one kind)."""
+
     def __call__(self, s: float) -> float: ...
 
     def reaching_time_bound(self, s0: float) -> float: ...
@@ -61,11 +67,16 @@ class VariableExponentLaw:
         """The paper's own conditions ``a > 1`` and ``0 < B < 1`` (its printed gains break them)."""
         return self.exponent > 1.0 and self.fractional_exponent < 1.0
 
-    def __call__(self, s: float) -> float:
+    @staticmethod
+    def rate_of(s: Real, linear: Real, power: Real, fractional: Real, exponent: Real, fractional_exponent: Real,
+             xp: Math = SCALAR) -> Real:
         magnitude = abs(s)
-        variable = magnitude ** self.exponent if magnitude >= 1.0 else magnitude
-        return (self.linear * s + math.copysign(self.power * variable, s)
-                + math.copysign(self.fractional * magnitude ** self.fractional_exponent, s))
+        variable = xp.where(magnitude >= 1.0, magnitude ** exponent, magnitude)
+        return (linear * s + xp.copysign(power * variable, s)
+                + xp.copysign(fractional * magnitude ** fractional_exponent, s))
+
+    def __call__(self, s: float) -> float:
+        return self.rate_of(s, self.linear, self.power, self.fractional, self.exponent, self.fractional_exponent)
 
     def reaching_time_bound(self, s0: float) -> float:
         """``T1 + T2 + T3`` of the paper's proof, in seconds; ``inf`` when ``B >= 1`` (then the
@@ -117,8 +128,12 @@ class DoublePowerLaw:
     def satisfies_constraints(self) -> bool:
         return self.high_exponent > 1.0 and self.low_exponent < 1.0
 
+    @staticmethod
+    def rate_of(s: Real, high: Real, low: Real, high_exponent: Real, low_exponent: Real, xp: Math = SCALAR) -> Real:
+        return high * _signed_power(s, high_exponent, xp) + low * _signed_power(s, low_exponent, xp)
+
     def __call__(self, s: float) -> float:
-        return self.high * _signed_power(s, self.high_exponent) + self.low * _signed_power(s, self.low_exponent)
+        return self.rate_of(s, self.high, self.low, self.high_exponent, self.low_exponent)
 
     def reaching_time_bound(self, s0: float) -> float:
         """Seconds to reach 0: above 1 under ``k1 s^a`` alone, below under ``k2 s^b`` alone;
@@ -153,10 +168,12 @@ class ExponentialLaw:
     def satisfies_constraints(self) -> bool:
         return True
 
+    @staticmethod
+    def rate_of(s: Real, rate: Real, switching: Real, xp: Math = SCALAR) -> Real:
+        return xp.where(s == 0.0, 0.0, rate * s + xp.copysign(switching, s))
+
     def __call__(self, s: float) -> float:
-        if s == 0.0:
-            return 0.0
-        return self.rate * s + math.copysign(self.switching, s)
+        return self.rate_of(s, self.rate, self.switching)
 
     def reaching_time_bound(self, s0: float) -> float:
         """The exact reaching time ``ln(1 + k |s0| / eps) / k``."""

@@ -14,11 +14,14 @@ different on the two sides so that the observer has to separate them.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arraymath import SCALAR, Math, Real
 from .kinematics import SkidSteerGeometry, Slip
 
 MIN_WHEEL_SLIP = -1.0
@@ -32,14 +35,89 @@ WHEEL_JOINTS = ("front_left", "rear_left", "front_right", "rear_right")
 
 def contact_points(x: float, y: float, yaw: float, geometry: SkidSteerGeometry) -> tuple[tuple[float, float], ...]:
     """World positions of the four wheel contacts, in :data:`WHEEL_JOINTS` order."""
-    c = math.cos(yaw)
-    s = math.sin(yaw)
-    half_l = 0.5 * geometry.wheelbase
-    half_b = 0.5 * geometry.track_width
-    points = []
-    for forward, left in ((half_l, half_b), (-half_l, half_b), (half_l, -half_b), (-half_l, -half_b)):
-        points.append((x + c * forward - s * left, y + s * forward + c * left))
-    return tuple(points)
+    return contact_points_of(x, y, yaw, 0.5 * geometry.wheelbase, 0.5 * geometry.track_width)
+
+
+def contact_points_of(x: Real, y: Real, yaw: Real, half_l: Real, half_b: Real,
+                      xp: Math = SCALAR) -> tuple[tuple[Real, Real], ...]:
+    """:func:`contact_points` on floats or arrays, for half the wheelbase and track width (m)."""
+    c = xp.cos(yaw)
+    s = xp.sin(yaw)
+    return tuple((x + c * forward - s * left, y + s * forward + c * left)
+                 for forward, left in ((half_l, half_b), (-half_l, half_b), (half_l, -half_b), (-half_l, -half_b)))
+
+
+StepRow = tuple[Real, Real, Real, Real]
+"""A slip step as ``(time, left, right, sigma)``."""
+PerturbationRow = tuple[Real, Real, Real, Real, Real, Real]
+"""A perturbation as ``(start, end, amplitude, frequency, left phase, right phase)``."""
+PatchRow = tuple[Real, Real, Real, Real, Real, Real]
+"""An oil patch as ``(center_x, center_y, radius, longitudinal, lateral, edge_width)``."""
+
+
+def step_slip(t: Real, before: bool, steps: Sequence[StepRow], xp: Math = SCALAR) -> tuple[Real, Real, Real]:
+    """The piecewise-constant (left, right, sigma) at ``t`` of time-ordered steps: the last step
+    at or before ``t`` (strictly before with ``before``), zero before the first."""
+    left: Real = 0.0
+    right: Real = 0.0
+    sigma: Real = 0.0
+    for time, step_left, step_right, step_sigma in steps:
+        on = t > time if before else t >= time
+        left = xp.where(on, step_left, left)
+        right = xp.where(on, step_right, right)
+        sigma = xp.where(on, step_sigma, sigma)
+    return left, right, sigma
+
+
+def perturbation_slip(t: Real, before: bool, row: PerturbationRow, xp: Math = SCALAR) -> tuple[Real, Real]:
+    """The (left, right) slip a perturbation adds at ``t`` (just before ``t`` with ``before``)."""
+    start, end, amplitude, frequency, phase_left, phase_right = row
+    inside = (start < t) & (t <= end) if before else (start <= t) & (t < end)
+    if not xp.any(inside):
+        return 0.0, 0.0
+    arg = 2.0 * math.pi * frequency * (t - start)
+    return (xp.where(inside, amplitude * xp.sin(arg + phase_left), 0.0),
+            xp.where(inside, amplitude * xp.sin(arg + phase_right), 0.0))
+
+
+def patch_coverage(px: Real, py: Real, row: PatchRow, xp: Math = SCALAR) -> Real:
+    """How much of a patch's slip acts on a contact at (px, py): 0 to 1 (see :class:`OilPatch`)."""
+    center_x, center_y, radius, _longitudinal, _lateral, edge_width = row
+    distance = xp.hypot(px - center_x, py - center_y)
+    inner = radius - 0.5 * edge_width
+    rim = 0.5 * (1.0 + xp.cos(math.pi * (distance - inner) / xp.where(edge_width > 0.0, edge_width, 1.0)))
+    return xp.where(distance <= inner, 1.0, xp.where(distance >= radius + 0.5 * edge_width, 0.0, rim))
+
+
+def clip_wheel(value: Real, xp: Math = SCALAR) -> Real:
+    """A wheel's slip within [:data:`MIN_WHEEL_SLIP`, :data:`MAX_WHEEL_SLIP`]."""
+    return xp.minimum(xp.maximum(value, MIN_WHEEL_SLIP), MAX_WHEEL_SLIP)
+
+
+def field_slip(t: Real, x: Real, y: Real, yaw: Real, before: bool, steps: Sequence[StepRow],
+               perturbation: PerturbationRow | None, patches: Sequence[PatchRow], half_l: Real, half_b: Real,
+               xp: Math = SCALAR) -> tuple[Real, Real, Real]:
+    """:meth:`SlipField.side_slip` on floats or arrays: per-side longitudinal slip and body sigma
+    for the robot at (x, y, yaw) at time t, from the field's rows (the pose is not read
+    without patches)."""
+    left, right, sigma = step_slip(t, before, steps, xp)
+    if perturbation is not None:
+        d_left, d_right = perturbation_slip(t, before, perturbation, xp)
+        left = left + d_left
+        right = right + d_right
+    if not patches:
+        return clip_wheel(left, xp), clip_wheel(right, xp), sigma
+    wheel_long = []
+    lateral_sum: Real = 0.0
+    for index, (px, py) in enumerate(contact_points_of(x, y, yaw, half_l, half_b, xp)):
+        longitudinal = left if index < 2 else right
+        for row in patches:
+            weight = patch_coverage(px, py, row, xp)
+            longitudinal = longitudinal + weight * row[3]
+            lateral_sum = lateral_sum + weight * row[4]
+        wheel_long.append(clip_wheel(longitudinal, xp))
+    return (0.5 * (wheel_long[0] + wheel_long[1]), 0.5 * (wheel_long[2] + wheel_long[3]),
+            sigma + 0.25 * lateral_sum)
 
 
 def _check_ratio(name: str, value: float, low: float, high: float) -> None:
@@ -83,14 +161,14 @@ class Perturbation:
         left, right = np.random.default_rng(self.seed).uniform(0.0, 2.0 * math.pi, 2)
         object.__setattr__(self, "phases", (float(left), float(right)))
 
+    @property
+    def row(self) -> PerturbationRow:
+        """The perturbation as :func:`perturbation_slip` takes it."""
+        return (self.start, self.end, self.amplitude, self.frequency, *self.phases)
+
     def at(self, t: float, before: bool = False) -> tuple[float, float]:
         """Added (left, right) slip at time ``t`` (just before ``t`` with ``before``)."""
-        inside = self.start < t <= self.end if before else self.start <= t < self.end
-        if not inside:
-            return 0.0, 0.0
-        arg = 2.0 * math.pi * self.frequency * (t - self.start)
-        return (self.amplitude * math.sin(arg + self.phases[0]),
-                self.amplitude * math.sin(arg + self.phases[1]))
+        return perturbation_slip(t, before, self.row)
 
 
 @dataclass(frozen=True)
@@ -112,14 +190,15 @@ class SlipSchedule:
             times += [self.perturbation.start, self.perturbation.end]
         return tuple(sorted(set(times)))
 
+    @functools.cached_property
+    def step_rows(self) -> tuple[StepRow, ...]:
+        """The steps as :func:`step_slip` takes them."""
+        return tuple((step.time, step.left, step.right, step.sigma) for step in self.steps)
+
     def at(self, t: float, before: bool = False) -> Slip:
         """Per-side slip and sigma at time ``t`` (s), before clipping; with ``before`` the value
         just before ``t`` (the left limit at a jump), which the end of a sub-step needs."""
-        left = right = sigma = 0.0
-        for step in self.steps:
-            if t < step.time or (before and t == step.time):
-                break
-            left, right, sigma = step.left, step.right, step.sigma
+        left, right, sigma = step_slip(t, before, self.step_rows)
         if self.perturbation is not None:
             d_left, d_right = self.perturbation.at(t, before)
             left += d_left
@@ -153,15 +232,14 @@ class OilPatch:
         _check_ratio("oil patch longitudinal slip", self.longitudinal, MIN_WHEEL_SLIP, MAX_WHEEL_SLIP)
         _check_ratio("oil patch lateral slip", self.lateral, -1.0, 1.0)
 
+    @property
+    def row(self) -> PatchRow:
+        """The patch as :func:`patch_coverage` takes it."""
+        return (self.center_x, self.center_y, self.radius, self.longitudinal, self.lateral, self.edge_width)
+
     def coverage(self, px: float, py: float) -> float:
         """How much of the patch's slip acts on a contact at (px, py): 0 to 1."""
-        distance = math.hypot(px - self.center_x, py - self.center_y)
-        inner = self.radius - 0.5 * self.edge_width
-        if distance <= inner:
-            return 1.0
-        if distance >= self.radius + 0.5 * self.edge_width:
-            return 0.0
-        return 0.5 * (1.0 + math.cos(math.pi * (distance - inner) / self.edge_width))
+        return float(patch_coverage(px, py, self.row))
 
 
 @dataclass(frozen=True)
@@ -179,33 +257,16 @@ class SlipField:
         perturbation = self.schedule.perturbation
         return perturbation is None or not (perturbation.start <= t < perturbation.end)
 
+    @functools.cached_property
+    def _rows(self) -> tuple[tuple[StepRow, ...], PerturbationRow | None, tuple[PatchRow, ...]]:
+        perturbation = self.schedule.perturbation
+        return (self.schedule.step_rows, None if perturbation is None else perturbation.row,
+                tuple(patch.row for patch in self.patches))
+
     def side_slip(self, t: float, x: float, y: float, yaw: float, geometry: SkidSteerGeometry,
                   before: bool = False) -> Slip:
         """Per-side longitudinal slip and body sigma for the robot at pose (x, y, yaw) at time t
         (just before t with ``before``; see :meth:`SlipSchedule.at`)."""
-        base = self.schedule.at(t, before)
-        if not self.patches:
-            left, right = base.left, base.right
-            if MIN_WHEEL_SLIP <= left <= MAX_WHEEL_SLIP and MIN_WHEEL_SLIP <= right <= MAX_WHEEL_SLIP:
-                return base
-            return Slip(_clip_wheel(left), _clip_wheel(right), base.sigma)
-        wheel_long = []
-        lateral_sum = 0.0
-        for index, (px, py) in enumerate(contact_points(x, y, yaw, geometry)):
-            side_value = base.left if index < 2 else base.right
-            longitudinal = side_value
-            for patch in self.patches:
-                weight = patch.coverage(px, py)
-                if weight > 0.0:
-                    longitudinal += weight * patch.longitudinal
-                    lateral_sum += weight * patch.lateral
-            wheel_long.append(_clip_wheel(longitudinal))
-        return Slip(
-            0.5 * (wheel_long[0] + wheel_long[1]),
-            0.5 * (wheel_long[2] + wheel_long[3]),
-            base.sigma + 0.25 * lateral_sum,
-        )
-
-
-def _clip_wheel(value: float) -> float:
-    return min(max(value, MIN_WHEEL_SLIP), MAX_WHEEL_SLIP)
+        steps, perturbation, patches = self._rows
+        return Slip(*field_slip(t, x, y, yaw, before, steps, perturbation, patches, 0.5 * geometry.wheelbase,
+                                0.5 * geometry.track_width))

@@ -41,9 +41,11 @@ from v, which makes ``ds5/dt = -R2(s5)`` exact on ``s4 = 0``; dv_r/dt enters now
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D, wrap_angle
 from .kinematics import (
     DEFAULT_MIN_TRACTION,
@@ -84,26 +86,36 @@ def sideslip_reference(reference: ReferenceSample, sigma: float) -> ReferenceSam
     with it the control law, are exact; without it a sideslip leaves a steady offset.
     """
     if sigma == 0.0:
+        # What sideslip_heading_speed gives for sigma = 0, without computing it.
         return reference
-    return ReferenceSample(reference.x, reference.y, reference.yaw + math.atan(sigma),
-                           reference.v / math.sqrt(1.0 + sigma * sigma), reference.omega)
+    yaw, v = sideslip_heading_speed(reference.yaw, reference.v, sigma)
+    return ReferenceSample(reference.x, reference.y, yaw, v, reference.omega)
+
+
+def sideslip_heading_speed(yaw: Real, v: Real, sigma: Real, xp: Math = SCALAR) -> tuple[Real, Real]:
+    """:func:`sideslip_reference`'s heading and speed on floats or arrays."""
+    return yaw + xp.atan(sigma), v / xp.sqrt(1.0 + sigma * sigma)
 
 
 def tracking_error(pose: Pose2D, reference: ReferenceSample, sigma: float = 0.0) -> TrackingError:
     """Paper Eq. 29; with ``sigma = 0`` this is the usual Kanayama error."""
-    dx = reference.x - pose.x
-    dy = reference.y - pose.y
-    c = math.cos(pose.yaw)
-    s = math.sin(pose.yaw)
-    heading = reference.yaw - pose.yaw
-    if not math.isfinite(heading):
+    return TrackingError(*tracking_error_of(pose.x, pose.y, pose.yaw, reference.x, reference.y, reference.yaw, sigma))
+
+
+def tracking_error_of(x: Real, y: Real, yaw: Real, ref_x: Real, ref_y: Real, ref_yaw: Real, sigma: Real,
+                      xp: Math = SCALAR) -> tuple[Real, Real, Real]:
+    """:func:`tracking_error` on floats or arrays: ``(x_e, y_e, theta_e)``."""
+    dx = ref_x - x
+    dy = ref_y - y
+    c = xp.cos(yaw)
+    s = xp.sin(yaw)
+    heading = ref_yaw - yaw
+    overflowed = xp.logical_not(xp.isfinite(heading))
+    if xp.any(overflowed):
         # Two finite headings of opposite sign near the float range overflow; their angles do not.
-        heading = wrap_angle(reference.yaw) - wrap_angle(pose.yaw)
-    return TrackingError(
-        (c + sigma * s) * dx + (s - sigma * c) * dy,
-        (-s + sigma * c) * dx + (c + sigma * s) * dy,
-        wrap_angle(heading),
-    )
+        heading = xp.where(overflowed, wrap_angle(ref_yaw, xp) - wrap_angle(yaw, xp), heading)
+    return (c + sigma * s) * dx + (s - sigma * c) * dy, (-s + sigma * c) * dx + (c + sigma * s) * dy, \
+        wrap_angle(heading, xp)
 
 
 @dataclass(frozen=True)
@@ -133,16 +145,19 @@ class SlidingModeGains:
 
 def sliding_surfaces(error: TrackingError, omega_r: float, gains: SlidingModeGains) -> tuple[float, float]:
     """``(s4, s5) = (theta_e, n1 x_e - n2 omega_r y_e)`` (Eq. 36)."""
-    return error.yaw, gains.n1 * error.x - gains.n2 * omega_r * error.y
+    return surfaces_of(error.x, error.y, error.yaw, omega_r, gains.n1, gains.n2)
 
 
-def capped_reaching(rate: float, s: float, kappa_per_dt: float) -> float:
+def surfaces_of(x_e: Real, y_e: Real, theta_e: Real, omega_r: Real, n1: Real, n2: Real) -> tuple[Real, Real]:
+    """:func:`sliding_surfaces` on floats or arrays."""
+    return theta_e, n1 * x_e - n2 * omega_r * y_e
+
+
+def capped_reaching(rate: Real, s: Real, kappa_per_dt: Real, xp: Math = SCALAR) -> Real:
     """The reaching term ``rate = R(s)`` with ``|R| <= kappa |s| / dt`` (``kappa_per_dt`` is
     ``kappa / dt``; 0 leaves it as it is)."""
-    if kappa_per_dt == 0.0:
-        return rate
     cap = kappa_per_dt * abs(s)
-    return max(-cap, min(cap, rate))
+    return xp.where(kappa_per_dt == 0.0, rate, xp.maximum(-cap, xp.minimum(cap, rate)))
 
 
 def sliding_mode_twist(
@@ -165,18 +180,29 @@ def sliding_mode_twist(
     ``ds5/dt = -R2(s5)`` exact on ``s4 = 0`` when omega_r varies; ``rates.dv`` is not used,
     since dv_r/dt appears in neither surface's derivative.
     """
-    s4, s5 = sliding_surfaces(error, reference.omega, gains)
-    kappa_per_dt = gains.reaching_step_limit / dt if dt > 0.0 else 0.0
-    lateral = 1.0 + sigma * sigma
-    omega = (reference.omega + capped_reaching(gains.heading_law(s4), s4, kappa_per_dt)
-             + gains.lateral_gain * reference.v * error.y)
-    position = gains.n2 * reference.omega * reference.omega * error.x
-    if rates is not None:
-        position -= gains.n2 * rates.domega * error.y
-    v = (reference.v + error.y * reference.omega / lateral
-         + (position + capped_reaching(gains.position_law(s5), s5, kappa_per_dt))
-         / (gains.n1 * lateral))
+    v, omega, s4, s5 = sliding_mode_law(
+        error.x, error.y, error.yaw, reference.v, reference.omega, sigma, gains.heading_law, gains.position_law,
+        gains.n1, gains.n2, gains.lateral_gain, gains.reaching_step_limit / dt if dt > 0.0 else 0.0,
+        None if rates is None else rates.domega)
     return BodyTwist(v, omega), s4, s5
+
+
+def sliding_mode_law(x_e: Real, y_e: Real, theta_e: Real, v_r: Real, omega_r: Real, sigma: Real,
+                     heading_law: Callable[[Real], Real], position_law: Callable[[Real], Real], n1: Real, n2: Real,
+                     lateral_gain: Real, kappa_per_dt: Real, domega_r: Real | None,
+                     xp: Math = SCALAR) -> tuple[Real, Real, Real, Real]:
+    """:func:`sliding_mode_twist` on floats or arrays: ``(v, omega, s4, s5)`` from the error, the
+    reference twist, sigma, the two reaching laws' ``R`` and the gains (``kappa_per_dt`` is
+    ``reaching_step_limit / dt``, 0 without the cap; ``domega_r`` None without the feedforward)."""
+    s4, s5 = surfaces_of(x_e, y_e, theta_e, omega_r, n1, n2)
+    lateral = 1.0 + sigma * sigma
+    omega = omega_r + capped_reaching(heading_law(s4), s4, kappa_per_dt, xp) + lateral_gain * v_r * y_e
+    position = n2 * omega_r * omega_r * x_e
+    if domega_r is not None:
+        position -= n2 * domega_r * y_e
+    v = v_r + y_e * omega_r / lateral + (position + capped_reaching(position_law(s5), s5, kappa_per_dt, xp)) / (
+        n1 * lateral)
+    return v, omega, s4, s5
 
 
 @dataclass(frozen=True)
