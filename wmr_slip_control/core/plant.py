@@ -166,22 +166,38 @@ def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
     # The rate demanded is |gap| / lag (or unbounded without lag); the cap binds while it exceeds accel.
     capped_gap = accel * lag
     ramping = magnitude > capped_gap
-    ramp_end = xp.where(ramping, xp.minimum((magnitude - capped_gap) / accel, h), 0.0)
-    rate = xp.where(ramping, xp.copysign(accel, gap), 0.0)
-    at_ramp_end = speed + rate * ramp_end
     lagged = lag > 0.0
-    safe_lag = xp.where(lagged, lag, 1.0)
-    rest = h - ramp_end
-    decay = xp.exp(-rest / safe_lag)
-    end = xp.where(h <= ramp_end, speed + rate * h,
-                   xp.where(lagged, command - (command - at_ramp_end) * decay, at_ramp_end))
-    angle = speed * ramp_end + 0.5 * rate * ramp_end * ramp_end
-    travel = xp.where(rest <= 0.0, angle,
-                      xp.where(lagged, angle + command * rest - (command - at_ramp_end) * safe_lag * (1.0 - decay),
-                               angle + at_ramp_end * rest))
+    if not (xp.any(ramping) or xp.any(lagged)):
+        # Every wheel holds its speed: what the general form below gives without ramp and lag.
+        end = speed
+        travel = speed * h
+    else:
+        ramp_end = xp.where(ramping, xp.minimum((magnitude - capped_gap) / accel, h), 0.0)
+        rate = xp.where(ramping, xp.copysign(accel, gap), 0.0)
+        at_ramp_end = speed + rate * ramp_end
+        rest = h - ramp_end
+        angle = speed * ramp_end + 0.5 * rate * ramp_end * ramp_end
+        # After the ramp: constant without lag, an exponential approach with it.
+        end = at_ramp_end
+        travel = angle + at_ramp_end * rest
+        if xp.any(lagged):
+            safe_lag = xp.where(lagged, lag, 1.0)
+            decay = xp.exp(-rest / safe_lag)
+            end = xp.where(lagged, command - (command - at_ramp_end) * decay, end)
+            travel = xp.where(lagged, angle + command * rest - (command - at_ramp_end) * safe_lag * (1.0 - decay),
+                              travel)
+        end = xp.where(h <= ramp_end, speed + rate * h, end)
+        travel = xp.where(rest <= 0.0, angle, travel)
     mid = (6.0 * travel / h - speed - end) * 0.25
+    if not xp.any(ideal):
+        return speed, mid, end, travel
     return (xp.where(ideal, command, speed), xp.where(ideal, command, mid), xp.where(ideal, command, end),
             xp.where(ideal, command * h, travel))
+
+
+def clamp_command(command: Real, max_wheel_speed: Real, xp: Math = SCALAR) -> Real:
+    """A wheel-speed command (rad/s) saturated at the motor's ``max_wheel_speed``."""
+    return xp.minimum(xp.maximum(command, -max_wheel_speed), max_wheel_speed)
 
 
 def _body_rates(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip: tuple[Real, Real, Real],
@@ -273,8 +289,8 @@ class SkidSteerPlant:
         if not (math.isfinite(command.left) and math.isfinite(command.right)):
             raise ValueError(f"wheel command must be finite, got {command!r}")
         limit = self.config.limits.max_wheel_speed
-        cmd_left = min(max(command.left, -limit), limit)
-        cmd_right = min(max(command.right, -limit), limit)
+        cmd_left = clamp_command(command.left, limit)
+        cmd_right = clamp_command(command.right, limit)
         dt = dt_ns / NS_PER_S
         yaw_start = self._yaw
         forward_integral = 0.0
