@@ -29,6 +29,15 @@ def _where(condition: Any, a: Any, b: Any) -> Any:
     return a if condition else b
 
 
+def _any(condition: Any) -> bool:
+    # The array method, without np.any's dispatch (a third of the cost on a thousand runs).
+    return bool(condition.any()) if isinstance(condition, np.ndarray) else bool(condition)
+
+
+def _all(condition: Any) -> bool:
+    return bool(condition.all()) if isinstance(condition, np.ndarray) else bool(condition)
+
+
 class ScalarMath:
     """The :mod:`math` namespace for floats."""
 
@@ -66,8 +75,8 @@ class ArrayMath:
     minimum = staticmethod(np.minimum)
     maximum = staticmethod(np.maximum)
     where = staticmethod(np.where)
-    any = staticmethod(np.any)
-    all = staticmethod(np.all)
+    any = staticmethod(_any)
+    all = staticmethod(_all)
     logical_not = staticmethod(np.logical_not)
 
 

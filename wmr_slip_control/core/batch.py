@@ -552,6 +552,8 @@ class _Chunk:
                     self.wheel_speed = np.where(self.diverged, 0.0, self.wheel_speed)
                 self._plant_step(out["cmd_left"], out["cmd_right"])
         times = np.arange(steps) * self.period_ns / NS_PER_S
+        # One transpose per column, so that each run's series is contiguous.
+        record = {name: np.ascontiguousarray(values.T) for name, values in record.items()}
         for run in range(n):
             yield self._result(run, times, record)
 
@@ -570,7 +572,7 @@ class _Chunk:
         # A run that diverged at step k recorded steps 0..k-1, as the scalar simulator would have
         # before raising.
         steps = self.steps if failure is None else int(round(failure[0] * NS_PER_S)) // self.period_ns
-        data = {"t": t[:steps], **{name: values[:steps, lane].copy() for name, values in record.items()}}
+        data = {"t": t[:steps], **{name: values[lane, :steps].copy() for name, values in record.items()}}
         result = SimulationResult(scenario, data)
         saturated = bool(data["saturated"].any())
         metrics = None

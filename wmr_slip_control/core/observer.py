@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from .arraymath import SCALAR, Math, Real
 from .geometry import wrap_angle
@@ -173,8 +173,12 @@ def channel_step(estimate: Real, measured: Real, model_rate: Real, switching_gai
         innovation = wrap_angle(innovation, xp)
     if implicit:
         layer = dt * switching_gain
-        residual = xp.where(abs(innovation) <= layer, 0.0,
-                            (innovation - xp.copysign(layer, innovation)) / (1.0 + dt * linear_gain))
+        sliding = abs(innovation) <= layer
+        if xp.all(sliding):
+            residual = 0.0
+        else:
+            residual = xp.where(sliding, 0.0,
+                                (innovation - xp.copysign(layer, innovation)) / (1.0 + dt * linear_gain))
         injection = (innovation - residual) / dt
     else:
         injection = xp.copysign(switching_gain, innovation) + linear_gain * innovation
@@ -239,13 +243,23 @@ def filtered_slip(filtered: Filtered, held: tuple[Real, Real, Real], b_over_2r: 
     sigma_ok = abs(speed_f) >= config.min_forward_speed
     low, high = config.slip_min, config.slip_max
     sigma_max = config.sigma_max
-    slip_right = xp.where(right_ok, xp.minimum(xp.maximum(1.0 - b_over_2r * u_r / xp.where(right_ok, w_r, 1.0), low),
-                                               high), held[1])
-    slip_left = xp.where(left_ok, xp.minimum(xp.maximum(1.0 + b_over_2r * u_l / xp.where(left_ok, w_l, 1.0), low),
-                                             high), held[0])
-    sigma = xp.where(sigma_ok, xp.minimum(xp.maximum(lateral / xp.where(sigma_ok, speed_f, 1.0), -sigma_max),
-                                          sigma_max), held[2])
+    slip_right = _held_unless(right_ok, 1.0 - b_over_2r * u_r / _safe(right_ok, w_r, xp), held[1], low, high, xp)
+    slip_left = _held_unless(left_ok, 1.0 + b_over_2r * u_l / _safe(left_ok, w_l, xp), held[0], low, high, xp)
+    sigma = _held_unless(sigma_ok, lateral / _safe(sigma_ok, speed_f, xp), held[2], -sigma_max, sigma_max, xp)
     return slip_left, slip_right, sigma, left_ok, right_ok, sigma_ok
+
+
+def _safe(observable: Any, denominator: Real, xp: Math) -> Real:
+    """The denominator where observable, 1.0 elsewhere (where the ratio is not used)."""
+    return denominator if xp.all(observable) else xp.where(observable, denominator, 1.0)
+
+
+def _held_unless(observable: Any, ratio: Real, held: Real, low: Real, high: Real, xp: Math) -> Real:
+    """``ratio`` clamped to [low, high] where observable, ``held`` elsewhere."""
+    if not xp.any(observable):
+        return held
+    clamped = xp.minimum(xp.maximum(ratio, low), high)
+    return clamped if xp.all(observable) else xp.where(observable, clamped, held)
 
 
 class _Channel:

@@ -32,7 +32,7 @@ import numpy as np
 from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D
 from .kinematics import SkidSteerGeometry, Slip, WheelSpeeds, slip_velocity, wheel_twist
-from .slip import SlipField
+from .slip import SlipField, field_slip
 from .timebase import NS_PER_S
 
 
@@ -172,8 +172,11 @@ def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
         end = speed
         travel = speed * h
     else:
-        ramp_end = xp.where(ramping, xp.minimum((magnitude - capped_gap) / accel, h), 0.0)
-        rate = xp.where(ramping, xp.copysign(accel, gap), 0.0)
+        ramp_end = xp.minimum((magnitude - capped_gap) / accel, h)
+        rate = xp.copysign(accel, gap)
+        if not xp.all(ramping):
+            ramp_end = xp.where(ramping, ramp_end, 0.0)
+            rate = xp.where(ramping, rate, 0.0)
         at_ramp_end = speed + rate * ramp_end
         rest = h - ramp_end
         angle = speed * ramp_end + 0.5 * rate * ramp_end * ramp_end
@@ -186,8 +189,11 @@ def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
             end = xp.where(lagged, command - (command - at_ramp_end) * decay, end)
             travel = xp.where(lagged, angle + command * rest - (command - at_ramp_end) * safe_lag * (1.0 - decay),
                               travel)
-        end = xp.where(h <= ramp_end, speed + rate * h, end)
-        travel = xp.where(rest <= 0.0, angle, travel)
+        ramp_to_end = h <= ramp_end
+        if xp.any(ramp_to_end):
+            # The ramp lasts the whole sub-step (then rest = 0 and the travel is the ramp's).
+            end = xp.where(ramp_to_end, speed + rate * h, end)
+            travel = xp.where(rest <= 0.0, angle, travel)
     mid = (6.0 * travel / h - speed - end) * 0.25
     if not xp.any(ideal):
         return speed, mid, end, travel
@@ -258,6 +264,8 @@ class SkidSteerPlant:
         # A slip that depends on time alone is the same at the two mid-point RK stages.
         self._spatial_slip = bool(slip_field.patches)
         self._events = slip_field.schedule.event_times()
+        geometry = config.geometry
+        self._slip_rows = (*slip_field.rows, 0.5 * geometry.wheelbase, 0.5 * geometry.track_width)
         self._substep_ns = config.max_substep * NS_PER_S
         self._rng = np.random.default_rng(config.noise.seed)
         self.time_ns = 0
@@ -348,8 +356,8 @@ class SkidSteerPlant:
         self._angle_right += right[3]
         return forward, lateral
 
-    def _slip_at(self, t: float, x: float, y: float, yaw: float, before: bool) -> Slip:
-        return self.slip_field.side_slip(t, x, y, yaw, self.config.geometry, before)
+    def _slip_at(self, t: float, x: float, y: float, yaw: float, before: bool) -> tuple[float, float, float]:
+        return field_slip(t, x, y, yaw, before, *self._slip_rows)
 
     def _measure(self, forward: float, lateral: float, yaw_rate: float,
                  encoder_left: float, encoder_right: float) -> PlantMeasurement:

@@ -71,7 +71,8 @@ class VariableExponentLaw:
     def rate_of(s: Real, linear: Real, power: Real, fractional: Real, exponent: Real, fractional_exponent: Real,
              xp: Math = SCALAR) -> Real:
         magnitude = abs(s)
-        variable = xp.where(magnitude >= 1.0, magnitude ** exponent, magnitude)
+        outer = magnitude >= 1.0
+        variable = xp.where(outer, magnitude ** exponent, magnitude) if xp.any(outer) else magnitude
         return (linear * s + xp.copysign(power * variable, s)
                 + xp.copysign(fractional * magnitude ** fractional_exponent, s))
 

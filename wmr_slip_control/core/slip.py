@@ -63,9 +63,12 @@ def step_slip(t: Real, before: bool, steps: Sequence[StepRow], xp: Math = SCALAR
     sigma: Real = 0.0
     for time, step_left, step_right, step_sigma in steps:
         on = t > time if before else t >= time
-        left = xp.where(on, step_left, left)
-        right = xp.where(on, step_right, right)
-        sigma = xp.where(on, step_sigma, sigma)
+        if xp.all(on):
+            left, right, sigma = step_left, step_right, step_sigma
+        elif xp.any(on):
+            left = xp.where(on, step_left, left)
+            right = xp.where(on, step_right, right)
+            sigma = xp.where(on, step_sigma, sigma)
     return left, right, sigma
 
 
@@ -258,7 +261,8 @@ class SlipField:
         return perturbation is None or not (perturbation.start <= t < perturbation.end)
 
     @functools.cached_property
-    def _rows(self) -> tuple[tuple[StepRow, ...], PerturbationRow | None, tuple[PatchRow, ...]]:
+    def rows(self) -> tuple[tuple[StepRow, ...], PerturbationRow | None, tuple[PatchRow, ...]]:
+        """The steps, perturbation and patches as :func:`field_slip` takes them."""
         perturbation = self.schedule.perturbation
         return (self.schedule.step_rows, None if perturbation is None else perturbation.row,
                 tuple(patch.row for patch in self.patches))
@@ -267,6 +271,6 @@ class SlipField:
                   before: bool = False) -> Slip:
         """Per-side longitudinal slip and body sigma for the robot at pose (x, y, yaw) at time t
         (just before t with ``before``; see :meth:`SlipSchedule.at`)."""
-        steps, perturbation, patches = self._rows
+        steps, perturbation, patches = self.rows
         return Slip(*field_slip(t, x, y, yaw, before, steps, perturbation, patches, 0.5 * geometry.wheelbase,
                                 0.5 * geometry.track_width))

@@ -156,8 +156,11 @@ def surfaces_of(x_e: Real, y_e: Real, theta_e: Real, omega_r: Real, n1: Real, n2
 def capped_reaching(rate: Real, s: Real, kappa_per_dt: Real, xp: Math = SCALAR) -> Real:
     """The reaching term ``rate = R(s)`` with ``|R| <= kappa |s| / dt`` (``kappa_per_dt`` is
     ``kappa / dt``; 0 leaves it as it is)."""
+    uncapped = kappa_per_dt == 0.0
+    if xp.all(uncapped):
+        return rate
     cap = kappa_per_dt * abs(s)
-    return xp.where(kappa_per_dt == 0.0, rate, xp.maximum(-cap, xp.minimum(cap, rate)))
+    return xp.where(uncapped, rate, xp.maximum(-cap, xp.minimum(cap, rate)))
 
 
 def sliding_mode_twist(
