@@ -62,10 +62,12 @@ def main() -> None:
     rows.append(("reference sample", best_per_call(lambda i: trajectory.sample(i * 1e-3 + 5e-4))))
 
     print(f"baseline (bare unicycle Euler step): {reference * 1e6:.2f} us\n")
-    print("| step | us per call | x baseline |")
-    print("|---|---|---|")
+    # Each node calls one of these per message; its budget is its control period.
+    period = scenario.control_period_ns / 1e9
+    print(f"| step | us per call | x baseline | share of a {period * 1e3:g} ms control period |")
+    print("|---|---|---|---|")
     for name, seconds in rows:
-        print(f"| {name} | {seconds * 1e6:.2f} | {seconds / reference:.0f} |")
+        print(f"| {name} | {seconds * 1e6:.2f} | {seconds / reference:.0f} | {seconds / period:.2%} |")
 
     best = math.inf
     for _ in range(3):
