@@ -185,3 +185,14 @@ def test_an_empty_batch_and_a_bad_chunk_size():
     assert simulate_batch([]) == []
     with pytest.raises(ValueError, match="chunk_size must be at least 1"):
         simulate_batch([short(load_scenario("paper_circle"))], chunk_size=0)
+
+
+def test_a_physics_plant_run_goes_through_the_scalar_simulator_beside_a_batch():
+    physics = dataclasses.replace(load_scenario("oil_patch_physics"), duration_ns=int(1e9))
+    circle = short(load_scenario("paper_circle"))
+    runs = simulate_batch([physics, circle], keep_series=True)
+    assert [r.index for r in runs] == [0, 1] and not runs[0].diverged
+    expected = simulate(physics)
+    np.testing.assert_array_equal(runs[0].result["x"], expected["x"])
+    series = expected.series()
+    assert runs[0].metrics == evaluate_run(series, run_windows(series, 1.0))

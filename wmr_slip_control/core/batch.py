@@ -18,7 +18,9 @@ What may differ between the runs of one batch, and what groups them:
 * one group per structural choice: controller kind, reaching-law kind, reference feedforward,
   observer discretisation, control period, duration, number of plant
   sub-steps per control step, and whether the slip field has oil patches. Groups run one
-  after the other; :func:`simulate_batch` returns the runs in their input order.
+  after the other; :func:`simulate_batch` returns the runs in their input order;
+* on its own: a run on the physics plant (``PhysicsPlantConfig``), through the scalar
+  simulator, with the same metrics and flags.
 
 The reference is open loop, so it is sampled by the scalar trajectory code once per distinct
 trajectory spec and step. Without oil patches the slip depends on time alone, and then the yaw,
@@ -53,11 +55,11 @@ from .kinematics import believed_twist, slip_velocity, traction, wheel_speeds_fo
 from .limits import wheel_command_limited
 from .metrics import FloatArray
 from .observer import INPUT_BOUND, filter_step, filtered_slip, gain_constants, observer_channels
-from .plant import NOISE_DRAWS, clamp_command, rk4_increment, rk4_substep, wheel_motion, with_noise
-from .simulator import COLUMNS, Scenario, SimulationResult
+from .plant import NOISE_DRAWS, PlantConfig, clamp_command, rk4_increment, rk4_substep, wheel_motion, with_noise
+from .simulator import COLUMNS, Scenario, SimulationResult, simulate
 from .slip import PatchRow, PerturbationRow, StepRow, field_slip
 from .timebase import NS_PER_S
-from .tracker import sideslip_heading_speed, sliding_mode_law, tracking_error_of
+from .tracker import ControlDivergenceError, sideslip_heading_speed, sliding_mode_law, tracking_error_of
 from .trajectories import ParametricTrajectory, TrajectoryError, TrajectorySpec
 
 DEFAULT_CHUNK_SIZE = 500
@@ -78,7 +80,8 @@ class BatchRun:
     Attributes:
         index: position in the input sequence.
         diverged: True when the run diverged (see the module docstring); then ``metrics`` is None.
-        diverged_at: simulated time of the divergence, s (None otherwise).
+        diverged_at: simulated time of the divergence, s (None otherwise, and for a run on
+            the physics plant, which runs on its own; its ``reason`` gives the time).
         reason: what diverged.
         saturated: whether any command was limited.
         metrics: :func:`~.evaluation.evaluate_run` of the run, windowed by
@@ -124,11 +127,27 @@ def iterate_batch(scenarios: Sequence[Scenario], keep_series: bool = False,
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     groups: dict[tuple[Any, ...], list[int]] = defaultdict(list)
     for index, scenario in enumerate(scenarios):
+        if type(scenario.plant) is not PlantConfig:
+            yield _independent_run(index, scenario, keep_series)
+            continue
         groups[structure_key(scenario)].append(index)
     for indices in groups.values():
         for start in range(0, len(indices), chunk_size):
             chunk = indices[start:start + chunk_size]
             yield from _Chunk([scenarios[i] for i in chunk], chunk, keep_series).run()
+
+
+def _independent_run(index: int, scenario: Scenario, keep_series: bool) -> BatchRun:
+    """A run on another plant than the kinematic one (the physics plant): the scalar simulator's,
+    with the same metrics and flags."""
+    try:
+        result = simulate(scenario)
+    except ControlDivergenceError as exc:
+        return BatchRun(index, scenario, True, None, str(exc), False, None)
+    series = result.series()
+    metrics = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
+    return BatchRun(index, scenario, False, None, None, bool(result["saturated"].any()), metrics,
+                    result if keep_series else None)
 
 
 def _stack(objects: Sequence[Any]) -> Any:

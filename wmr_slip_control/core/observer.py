@@ -272,6 +272,13 @@ class _Channel:
         self.angular = angular
         self.implicit = implicit
 
+    def update(self, measured: float, model_rate: float, switching_gain: float, linear_gain: float,
+               dt: float) -> float:
+        """One :func:`channel_step` of this channel; returns the injection."""
+        self.estimate, injection = channel_step(self.estimate, measured, model_rate, switching_gain, linear_gain,
+                                                dt, self.angular, self.implicit)
+        return float(injection)
+
 
 class SlidingModeSlipObserver:
     """Estimates s_L, s_R and sigma online; call :meth:`update` once per measurement."""

@@ -201,6 +201,26 @@ def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
             xp.where(ideal, command * h, travel))
 
 
+class _WheelMotion(NamedTuple):
+    """One side's wheel from ``start`` under a held ``command`` (see :func:`wheel_motion`), for a
+    caller that needs its speed at several times of one step (the physics plant's servo targets)."""
+
+    start: float
+    command: float
+    lag: float
+    accel: float
+
+    def speed(self, tau: float) -> float:
+        """Speed (rad/s) ``tau`` s after the start: :func:`wheel_motion`'s end speed over ``tau``."""
+        return self.start if tau <= 0.0 else float(wheel_motion(self.start, self.command, self.lag, self.accel, tau)[2])
+
+
+def _wheel_motion(speed: float, command: float, limits: ActuatorLimits, duration: float) -> _WheelMotion:
+    """:class:`_WheelMotion` under ``limits`` (``duration``, the step's length, bounds no formula
+    here: the speed at a time within it does not depend on it)."""
+    return _WheelMotion(speed, command, limits.motor_time_constant, limits.max_wheel_accel)
+
+
 def clamp_command(command: Real, max_wheel_speed: Real, xp: Math = SCALAR) -> Real:
     """A wheel-speed command (rad/s) saturated at the motor's ``max_wheel_speed``."""
     return xp.minimum(xp.maximum(command, -max_wheel_speed), max_wheel_speed)
