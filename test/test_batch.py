@@ -196,3 +196,11 @@ def test_a_physics_plant_run_goes_through_the_scalar_simulator_beside_a_batch():
     np.testing.assert_array_equal(runs[0].result["x"], expected["x"])
     series = expected.series()
     assert runs[0].metrics == evaluate_run(series, run_windows(series, 1.0))
+
+
+def test_without_metrics_and_series_only_the_flags_are_kept():
+    scenarios, runs = mixed_batch()
+    bare = simulate_batch(scenarios[:12], evaluate=False)
+    assert all(r.metrics is None and r.result is None for r in bare)
+    assert [(r.diverged, r.diverged_at, r.saturated) for r in bare] == [
+        (r.diverged, r.diverged_at, r.saturated) for r in runs[:12]]

@@ -111,16 +111,18 @@ def structure_key(scenario: Scenario) -> tuple[Any, ...]:
 
 
 def simulate_batch(scenarios: Sequence[Scenario], keep_series: bool = False,
-                   chunk_size: int = DEFAULT_CHUNK_SIZE) -> list[BatchRun]:
-    """Run every scenario; the runs in input order (see the module docstring)."""
+                   chunk_size: int = DEFAULT_CHUNK_SIZE, evaluate: bool = True) -> list[BatchRun]:
+    """Run every scenario; the runs in input order (see the module docstring). ``keep_series``
+    keeps every run's time series; ``evaluate`` False skips the metrics (and, without the
+    series, all recording: the runs then carry only their flags)."""
     runs: list[BatchRun | None] = [None] * len(scenarios)
-    for run in iterate_batch(scenarios, keep_series, chunk_size):
+    for run in iterate_batch(scenarios, keep_series, chunk_size, evaluate):
         runs[run.index] = run
     return [run for run in runs if run is not None]
 
 
 def iterate_batch(scenarios: Sequence[Scenario], keep_series: bool = False,
-                  chunk_size: int = DEFAULT_CHUNK_SIZE) -> Iterator[BatchRun]:
+                  chunk_size: int = DEFAULT_CHUNK_SIZE, evaluate: bool = True) -> Iterator[BatchRun]:
     """The runs of :func:`simulate_batch` as each chunk finishes (grouped, not in input order),
     so that a caller that keeps only the metrics holds one chunk's series at a time."""
     if chunk_size < 1:
@@ -128,26 +130,47 @@ def iterate_batch(scenarios: Sequence[Scenario], keep_series: bool = False,
     groups: dict[tuple[Any, ...], list[int]] = defaultdict(list)
     for index, scenario in enumerate(scenarios):
         if type(scenario.plant) is not PlantConfig:
-            yield _independent_run(index, scenario, keep_series)
+            yield _independent_run(index, scenario, keep_series, evaluate)
             continue
         groups[structure_key(scenario)].append(index)
     for indices in groups.values():
         for start in range(0, len(indices), chunk_size):
             chunk = indices[start:start + chunk_size]
-            yield from _Chunk([scenarios[i] for i in chunk], chunk, keep_series).run()
+            yield from _Chunk([scenarios[i] for i in chunk], chunk, keep_series, evaluate).run()
 
 
-def _independent_run(index: int, scenario: Scenario, keep_series: bool) -> BatchRun:
+def _independent_run(index: int, scenario: Scenario, keep_series: bool, evaluate: bool) -> BatchRun:
     """A run on another plant than the kinematic one (the physics plant): the scalar simulator's,
     with the same metrics and flags."""
     try:
         result = simulate(scenario)
     except ControlDivergenceError as exc:
         return BatchRun(index, scenario, True, None, str(exc), False, None)
-    series = result.series()
-    metrics = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
+    metrics = None
+    if evaluate:
+        series = result.series()
+        metrics = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
     return BatchRun(index, scenario, False, None, None, bool(result["saturated"].any()), metrics,
                     result if keep_series else None)
+
+
+def _running_sums(start: FloatArray, increments: FloatArray) -> FloatArray:
+    """``start`` and its sums with the increments (rows) one after the other, as the scalar
+    path adds them sub-step by sub-step (a loop over rows: numpy's cumsum along the first axis
+    is the same sum, several times slower)."""
+    sums = np.empty((increments.shape[0] + 1, *np.shape(start)))
+    sums[0] = start
+    for k, increment in enumerate(increments):
+        np.add(sums[k], increment, out=sums[k + 1])
+    return sums
+
+
+def _sum_from(start: Any, increments: FloatArray) -> Any:
+    """The last of :func:`_running_sums`."""
+    total = start
+    for increment in increments:
+        total = total + increment
+    return total
 
 
 def _stack(objects: Sequence[Any]) -> Any:
@@ -218,10 +241,12 @@ class _References:
 class _Chunk:
     """One vectorised group of runs (equal :func:`structure_key`)."""
 
-    def __init__(self, scenarios: Sequence[Scenario], indices: Sequence[int], keep_series: bool) -> None:
+    def __init__(self, scenarios: Sequence[Scenario], indices: Sequence[int], keep_series: bool,
+                 evaluate: bool) -> None:
         self.scenarios = scenarios
         self.indices = indices
         self.keep_series = keep_series
+        self.evaluate = evaluate
         self.n = n = len(scenarios)
         first = scenarios[0]
         self.steps = first.steps
@@ -247,6 +272,7 @@ class _Chunk:
         self.time_ns = 0
         self.t = 0.0
         self.diverged: Any = np.zeros(n, dtype=bool)
+        self.ever_saturated: Any = np.zeros(n, dtype=bool)
         self.reasons: dict[int, tuple[float, str]] = {}
         self.constants: Any = gain_constants(self.observer)
         # The observer measures its step from the stamps, as SlidingModeSlipObserver.update does.
@@ -370,7 +396,7 @@ class _Chunk:
         else:
             forward_integral, lateral_integral = self._time_substeps(starts, ends, h, w0, wm, w1, active)
         angle_start = self.wheel_angle
-        self.wheel_angle = np.cumsum(np.concatenate([angle_start[:, None], travel], axis=1), axis=1)[:, -1]
+        self.wheel_angle = _sum_from(angle_start, travel.swapaxes(0, 1))
         self.time_ns += self.period_ns
         self._measure(forward_integral / dt, lateral_integral / dt, (self.yaw - start_yaw) / dt,
                       (self.wheel_angle[0] - angle_start[0]) / dt, (self.wheel_angle[1] - angle_start[1]) / dt)
@@ -400,21 +426,18 @@ class _Chunk:
         def masked(increment: FloatArray) -> FloatArray:
             return increment if active is None else np.where(active, increment, 0.0)
 
-        def cumulative(start: FloatArray, increments: FloatArray) -> FloatArray:
-            return np.cumsum(np.concatenate([start[None], increments]), axis=0)
-
-        yaws = cumulative(self.yaw, masked(rk4_increment(h, k1, k2, k2, k4)))
+        yaws = _running_sums(self.yaw, masked(rk4_increment(h, k1, k2, k2, k4)))
         yaw = yaws[:-1]
         stage_yaws = (yaw, yaw + half * k1, yaw + half * k2, yaw + h * k2)
         sigmas = (slips[0][2], slips[1][2], slips[1][2], slips[2][2])
         forwards = (f1, f2, f2, f4)
-        rates = [slip_velocity(f, sigma, np.cos(angle), np.sin(angle))
+        rates = [slip_velocity(f, sigma, np.cos(angle), np.sin(angle), ARRAY)
                  for f, sigma, angle in zip(forwards, sigmas, stage_yaws)]
-        self.x = cumulative(self.x, masked(rk4_increment(h, *(rate[0] for rate in rates))))[-1]
-        self.y = cumulative(self.y, masked(rk4_increment(h, *(rate[1] for rate in rates))))[-1]
+        self.x = _sum_from(self.x, masked(rk4_increment(h, *(rate[0] for rate in rates))))
+        self.y = _sum_from(self.y, masked(rk4_increment(h, *(rate[1] for rate in rates))))
         self.yaw = yaws[-1]
-        forward = np.cumsum(masked(rk4_increment(h, *forwards)), axis=0)[-1]
-        lateral = np.cumsum(masked(rk4_increment(h, *(-s * f for s, f in zip(sigmas, forwards)))), axis=0)[-1]
+        forward = _sum_from(0.0, masked(rk4_increment(h, *forwards)))
+        lateral = _sum_from(0.0, masked(rk4_increment(h, *(-s * f for s, f in zip(sigmas, forwards)))))
         return forward, lateral
 
     def _spatial_substeps(self, starts: FloatArray, ends: FloatArray, w0: FloatArray, wm: FloatArray, w1: FloatArray,
@@ -548,7 +571,7 @@ class _Chunk:
 
     def run(self) -> Iterator[BatchRun]:
         n, steps = self.n, self.steps
-        columns = COLUMNS if self.keep_series else METRIC_COLUMNS
+        columns = COLUMNS if self.keep_series else METRIC_COLUMNS if self.evaluate else ()
         record = {name: np.empty((steps, n)) for name in columns if name != "t"}
         with np.errstate(all="ignore"):
             self._measure(*(np.zeros(n) for _ in range(5)))
@@ -562,6 +585,7 @@ class _Chunk:
                 estimate = self._observe(k, dt)
                 out = self._track(k, dt, reference, domega, estimate)
                 row = self._row(reference, estimate, out)
+                self.ever_saturated |= (out["saturated"] > 0.0) & ~self.diverged
                 for name, values in record.items():
                     values[k] = row[name]
                 if self.diverged.any():
@@ -571,8 +595,10 @@ class _Chunk:
                     self.wheel_speed = np.where(self.diverged, 0.0, self.wheel_speed)
                 self._plant_step(out["cmd_left"], out["cmd_right"])
         times = np.arange(steps) * self.period_ns / NS_PER_S
-        # One transpose per column, so that each run's series is contiguous.
-        record = {name: np.ascontiguousarray(values.T) for name, values in record.items()}
+        # One transpose per column, so that each run's series is contiguous; column by column, so
+        # that the chunk's series are held about once.
+        for name in list(record):
+            record[name] = np.ascontiguousarray(record.pop(name).T)
         for run in range(n):
             yield self._result(run, times, record)
 
@@ -591,13 +617,14 @@ class _Chunk:
         # A run that diverged at step k recorded steps 0..k-1, as the scalar simulator would have
         # before raising.
         steps = self.steps if failure is None else int(round(failure[0] * NS_PER_S)) // self.period_ns
-        data = {"t": t[:steps], **{name: values[lane, :steps].copy() for name, values in record.items()}}
-        result = SimulationResult(scenario, data)
-        saturated = bool(data["saturated"].any())
+        result = None
+        if record:
+            data = {"t": t[:steps], **{name: values[lane, :steps].copy() for name, values in record.items()}}
+            result = SimulationResult(scenario, data)
         metrics = None
-        if failure is None:
+        if failure is None and self.evaluate and result is not None:
             series = result.series()
             metrics = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
         return BatchRun(self.indices[lane], scenario, failure is not None, None if failure is None else failure[0],
-                        None if failure is None else failure[1], saturated, metrics,
+                        None if failure is None else failure[1], bool(self.ever_saturated[lane]), metrics,
                         result if self.keep_series else None)

@@ -86,9 +86,12 @@ def wheel_twist(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip_left
     return 0.5 * (v_left + v_right), (v_right - v_left) / b
 
 
-def slip_velocity(forward: Real, sigma: Real, c: Real, s: Real) -> tuple[Real, Real]:
+def slip_velocity(forward: Real, sigma: Real, c: Real, s: Real, xp: Math = SCALAR) -> tuple[Real, Real]:
     """Paper Eq. 12 on floats or arrays: ``(dX/dt, dY/dt)`` for forward speed M, lateral slip
     sigma and ``c, s = cos(yaw), sin(yaw)``."""
+    if not xp.any(sigma):
+        # Without lateral slip the same values (up to the sign of a zero) in a third of the operations.
+        return forward * c, forward * s
     return forward * (c + sigma * s), forward * (s - sigma * c)
 
 

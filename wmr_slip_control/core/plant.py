@@ -232,7 +232,7 @@ def _body_rates(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip: tup
     slip_velocity (Eq. 5, 12) for ``slip = (left, right, sigma)``."""
     forward, yaw_rate = wheel_twist(r, b, wheel_left, wheel_right, slip[0], slip[1])
     sigma = slip[2]
-    dx, dy = slip_velocity(forward, sigma, xp.cos(yaw), xp.sin(yaw))
+    dx, dy = slip_velocity(forward, sigma, xp.cos(yaw), xp.sin(yaw), xp)
     return dx, dy, yaw_rate, forward, -sigma * forward
 
 
