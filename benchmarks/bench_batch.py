@@ -13,7 +13,9 @@ Run: ``.venv/bin/python benchmarks/bench_batch.py [--quick]`` (or ``make bench``
 3. Peak memory (tracemalloc) of 10,000 runs streamed through ``iterate_batch`` keeping only the
    metrics, against 1,000: bounded by the chunk, not by the number of runs.
 
-``--quick`` shrinks every count by ten (a smoke run, not the figures).
+Times are CPU seconds of this process (``time.process_time``), so that the other processes of
+a shared machine do not enter the ratios; numpy runs single-threaded here. ``--quick`` shrinks
+every count by ten (a smoke run, not the figures).
 """
 
 from __future__ import annotations
@@ -57,9 +59,9 @@ def varied(base: Scenario, count: int, seed: int = 1) -> list[Scenario]:
 def best_time(action, repeats: int = 3) -> float:
     best = math.inf
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         action()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, time.process_time() - start)
     return best
 
 
@@ -276,17 +278,21 @@ def main() -> None:
     # 1. Batch against scalar, per run.
     scalar = best_time(lambda: simulate(base))
     scalar_evaluated = best_time(lambda: evaluated(base))
-    start = time.perf_counter()
+    start = time.process_time()
     runs = simulate_batch(batch)
-    with_metrics = (time.perf_counter() - start) / len(batch)
+    with_metrics = (time.process_time() - start) / len(batch)
+    start = time.process_time()
+    simulate_batch(batch, evaluate=False)
+    bare = (time.process_time() - start) / len(batch)
     diverged = sum(run.diverged for run in runs)
     print(f"## Batch: {len(batch)} runs of {base.name}, {base.duration_ns / 1e9:g} s at "
           f"{1e9 / base.control_period_ns:g} Hz, {base.plant.max_substep * 1e3:g} ms plant sub-steps "
           f"({diverged} diverged)\n")
-    print("| | s per run | scalar / batch |")
+    print("| | CPU s per run | scalar / batch |")
     print("|---|---|---|")
     print(f"| scalar simulate | {scalar:.3f} | |")
     print(f"| scalar simulate + evaluate_run | {scalar_evaluated:.3f} | |")
+    print(f"| batch, simulation only (evaluate=False) | {bare:.4f} | {scalar / bare:.0f} |")
     print(f"| batch, with every run's metrics | {with_metrics:.4f} | {scalar_evaluated / with_metrics:.0f} |")
 
     # 2. Scalar against the minimal loop, 40 s at 1 kHz.
@@ -298,7 +304,7 @@ def main() -> None:
     simulator = best_time(lambda: simulate(fast))
     print(f"\n## Scalar simulator against a minimal loop: {fast.name}, {fast.duration_ns / 1e9:g} s at 1 kHz "
           f"({fast.steps} steps; the loop's pose differs from the simulator's by at most {deviation:.1e})\n")
-    print("| | s | x minimal loop |")
+    print("| | CPU s | x minimal loop |")
     print("|---|---|---|")
     print(f"| minimal loop | {loop:.3f} | 1 |")
     print(f"| scalar simulate | {simulator:.3f} | {simulator / loop:.1f} |")
