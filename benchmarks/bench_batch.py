@@ -28,7 +28,7 @@ import tracemalloc
 
 import numpy as np
 
-from wmr_slip_control.core.batch import iterate_batch, simulate_batch
+from wmr_slip_control.core.batch import BatchRun, iterate_batch, simulate_batch
 from wmr_slip_control.core.evaluation import evaluate_run, run_windows
 from wmr_slip_control.core.geometry import Pose2D
 from wmr_slip_control.core.simulator import Scenario, simulate
@@ -278,12 +278,10 @@ def main() -> None:
     # 1. Batch against scalar, per run.
     scalar = best_time(lambda: simulate(base))
     scalar_evaluated = best_time(lambda: evaluated(base))
-    start = time.process_time()
-    runs = simulate_batch(batch)
-    with_metrics = (time.process_time() - start) / len(batch)
-    start = time.process_time()
-    simulate_batch(batch, evaluate=False)
-    bare = (time.process_time() - start) / len(batch)
+    # Best of two each: the first pass over a chunk's memory pays the page faults.
+    bare = best_time(lambda: simulate_batch(batch, evaluate=False), 2) / len(batch)
+    runs: list[BatchRun] = []
+    with_metrics = best_time(lambda: runs.__setitem__(slice(None), simulate_batch(batch)), 2) / len(batch)
     diverged = sum(run.diverged for run in runs)
     print(f"## Batch: {len(batch)} runs of {base.name}, {base.duration_ns / 1e9:g} s at "
           f"{1e9 / base.control_period_ns:g} Hz, {base.plant.max_substep * 1e3:g} ms plant sub-steps "
