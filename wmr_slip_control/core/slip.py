@@ -88,8 +88,14 @@ def patch_coverage(px: Real, py: Real, row: PatchRow, xp: Math = SCALAR) -> Real
     center_x, center_y, radius, _longitudinal, _lateral, edge_width = row
     distance = xp.hypot(px - center_x, py - center_y)
     inner = radius - 0.5 * edge_width
-    rim = 0.5 * (1.0 + xp.cos(math.pi * (distance - inner) / xp.where(edge_width > 0.0, edge_width, 1.0)))
-    return xp.where(distance <= inner, 1.0, xp.where(distance >= radius + 0.5 * edge_width, 0.0, rim))
+    inside = distance <= inner
+    covered = xp.where(inside, 1.0, 0.0)
+    on_rim = xp.logical_not(inside | (distance >= radius + 0.5 * edge_width))
+    if not xp.any(on_rim):
+        return covered
+    # Only on the rim is the ratio at most 1 (off it, a narrow rim would make it overflow).
+    rim = 0.5 * (1.0 + xp.cos(math.pi * (distance - inner) / xp.where(on_rim, edge_width, 1.0)))
+    return xp.where(on_rim, rim, covered)
 
 
 def clip_wheel(value: Real, xp: Math = SCALAR) -> Real:
