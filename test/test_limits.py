@@ -187,3 +187,12 @@ def test_a_blend_to_a_new_curvature_from_near_overflow_is_not_reported_as_kept()
     assert scale == 2.0 ** -1023
     assert limited.left == 2.0 ** 1023
     assert not kept
+
+
+def test_a_blend_towards_a_command_made_tiny_by_the_speed_limit_is_not_reported_as_kept():
+    # Speed limit 1e-200 shrinks the command (0, 1) to (0, 1e-200); from (1, 0) with a step of 0.5
+    # the blend gives (0.5, ~0): perpendicular to the command, however small the command is.
+    limited, report = limit_wheel_command(WheelSpeeds(0.0, 1.0), WheelSpeeds(1.0, 0.0),
+                                          WheelCommandLimits(max_wheel_speed=1e-200, max_wheel_accel=0.5), 1.0)
+    assert limited.left == 0.5
+    assert not report.curvature_kept

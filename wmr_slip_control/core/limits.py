@@ -184,7 +184,11 @@ def accel_limited(left: Real, right: Real, previous_left: Real, previous_right: 
     point, mu = blend((previous_left, previous_right), (left, right), (-max_step, -max_step),
                       (max_step, max_step), xp)
     # A blend between parallel commands (a pure slow-down or a reversal) keeps the curvature.
-    kept = parallel(point, (left, right), xp)
+    # The command's direction is compared at unit size: parallel()'s absolute tolerance near zero
+    # is for a blend that stops, not for a command a tiny speed limit has made small.
+    size = xp.maximum(abs(left), abs(right))
+    unit = xp.where(size > 0.0, size, 1.0)
+    kept = parallel(point, (left / unit, right / unit), xp)
     return (xp.where(within, left, xp.where(feasible, left * scale, point[0])),
             xp.where(within, right, xp.where(feasible, right * scale, point[1])),
             xp.where(within, 1.0, xp.where(feasible, scale, mu)), common | kept)
