@@ -1,8 +1,8 @@
 """Where the runs of a sweep or a tuning study execute, and what each run gives back.
 
 The seam is :func:`run_chunk`: a chunk of ``(run index, Scenario)`` in, one flat metrics row per
-run out. Every backend calls it and nothing else, so a run's row is the same wherever it runs,
-and a vectorised batch simulator replaces the scalar loop in that one function:
+run out, computed as one vectorised batch (core/batch.py). Every backend calls it and nothing
+else, so a run's row is the same wherever it runs and whatever chunk it is in:
 
 ``local``
     in this process (the default);
@@ -29,10 +29,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..core.evaluation import evaluate_run, run_windows
-from ..core.simulator import Scenario, SimulationResult, simulate
-from ..core.timebase import NS_PER_S
-from ..core.tracker import ControlDivergenceError
+from ..core.batch import BatchRun, simulate_batch
+from ..core.simulator import Scenario
 
 BACKENDS = ("local", "process", "ray")
 RunItem = tuple[int, Scenario]
@@ -47,34 +45,28 @@ class BackendError(RuntimeError):
 
 
 def run_chunk(chunk: Sequence[RunItem]) -> list[Row]:
-    """The execution seam: each scenario of ``chunk`` run on its own, one row per run, in order."""
-    return [run_row(index, scenario) for index, scenario in chunk]
+    """The execution seam: the scenarios of ``chunk`` as one vectorised batch
+    (:func:`~..core.batch.simulate_batch`; runs on the physics plant run on their own inside it),
+    one row per run, in order. A run's row does not depend on the chunk it ran in."""
+    with np.errstate(all="ignore"):
+        runs = simulate_batch([scenario for _, scenario in chunk])
+    return [_row(index, run) for (index, _), run in zip(chunk, runs, strict=True)]
 
 
 def run_row(index: int, scenario: Scenario) -> Row:
-    """One run's row; a divergence or a non-finite value is flagged in it, never raised."""
-    row: Row = {"run": index, "diverged": False, "saturated": False, "failure": ""}
-    try:
-        with np.errstate(all="ignore"):
-            result = simulate(scenario)
-    except (ControlDivergenceError, ValueError, FloatingPointError, OverflowError) as exc:
-        return {**row, "diverged": True, "failure": str(exc).splitlines()[0]}
-    problem = _non_finite(result)
-    if problem:
-        return {**row, "diverged": True, "failure": problem}
-    series = result.series()
-    evaluation = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
-    row["saturated"] = bool((evaluation.get("saturated_share") or 0.0) > 0.0)
-    row.update(metric_columns(evaluation))
+    """One run's row, as a sweep records it: a divergence or a non-finite value is flagged in
+    it, never raised."""
+    return run_chunk([(index, scenario)])[0]
+
+
+def _row(index: int, run: BatchRun) -> Row:
+    failure = run.reason or ""
+    if run.diverged_at is not None:
+        failure = f"diverged at t={run.diverged_at:.3f} s: {failure}"
+    row: Row = {"run": index, "diverged": run.diverged, "saturated": run.saturated, "failure": failure}
+    if run.metrics is not None:
+        row.update(metric_columns(run.metrics))
     return row
-
-
-def _non_finite(result: SimulationResult) -> str:
-    for name, column in result.data.items():
-        bad = np.flatnonzero(~np.isfinite(column))
-        if bad.size:
-            return f"{result.scenario.name}: {name} became non-finite at t={result['t'][bad[0]]:.3f} s"
-    return ""
 
 
 def metric_columns(evaluation: dict[str, Any]) -> dict[str, Any]:

@@ -27,7 +27,10 @@ ROWS_FILE = "rows.jsonl"
 STATE_FILE = "sweep.json"
 PLAIN_PROGRESS_INTERVAL = 10.0
 """Seconds between progress lines when the output is not a terminal."""
-MAX_CHUNK = 32
+MAX_CHUNK = 256
+"""Runs per chunk at most. A chunk is one vectorised batch, whose cost per run falls with its size
+(the paper's circle, 40 s: 67 ms a run in chunks of 32, 17 ms in chunks of 256, 1.8 s alone),
+and the runs an interrupt can lose."""
 
 
 class SweepStore:
