@@ -36,7 +36,7 @@ from .geometry import Pose2D, quaternion_to_yaw, wrap_angle
 from .kinematics import Slip, WheelSpeeds
 from .physics_config import Friction, PhysicsPlantConfig
 from .physics_model import mjcf, pair_friction
-from .plant import PlantMeasurement, _wheel_motion
+from .plant import NOISE_DRAWS, PlantMeasurement, WheelMotion, with_noise
 from .slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, WHEEL_JOINTS, SlipField, contact_points
 from .timebase import NS_PER_S
 
@@ -160,8 +160,8 @@ class PhysicsPlant:
                     mujoco.mj_step(model, data)
             self._target_left, self._target_right = cmd_left, cmd_right
         else:
-            left = _wheel_motion(self._target_left, cmd_left, limits, dt)
-            right = _wheel_motion(self._target_right, cmd_right, limits, dt)
+            left = WheelMotion.under(self._target_left, cmd_left, limits)
+            right = WheelMotion.under(self._target_right, cmd_right, limits)
             for k in range(count):
                 middle = (k + 0.5) * h
                 target_left = left.speed(middle)
@@ -228,16 +228,10 @@ class PhysicsPlant:
         x, y, yaw = self._qpos[0], self._qpos[1], self._yaw
         noise = self.config.noise
         if noise.enabled:
-            # The kinematic plant's draw order, so that a seed means the same noise on both plants.
-            n = self._rng.standard_normal(8)
-            x += noise.position_std * n[0]
-            y += noise.position_std * n[1]
-            yaw += noise.yaw_std * n[2]
-            forward += noise.speed_std * n[3]
-            lateral += noise.speed_std * n[4]
-            yaw_rate += noise.yaw_rate_std * n[5]
-            encoder_left += noise.encoder_std * n[6]
-            encoder_right += noise.encoder_std * n[7]
+            # The kinematic plant's noise and draw order, so that a seed means the same noise on both plants.
+            x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = with_noise(
+                (x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right), noise.stds,
+                self._rng.standard_normal(NOISE_DRAWS))
         angles = self._angles
         return PlantMeasurement(
             self.time_ns, Pose2D(float(x), float(y), float(yaw)), float(forward), float(lateral), float(yaw_rate),

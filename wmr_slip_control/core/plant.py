@@ -201,7 +201,7 @@ def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
             xp.where(ideal, command * h, travel))
 
 
-class _WheelMotion(NamedTuple):
+class WheelMotion(NamedTuple):
     """One side's wheel from ``start`` under a held ``command`` (see :func:`wheel_motion`), for a
     caller that needs its speed at several times of one step (the physics plant's servo targets)."""
 
@@ -214,11 +214,11 @@ class _WheelMotion(NamedTuple):
         """Speed (rad/s) ``tau`` s after the start: :func:`wheel_motion`'s end speed over ``tau``."""
         return self.start if tau <= 0.0 else float(wheel_motion(self.start, self.command, self.lag, self.accel, tau)[2])
 
-
-def _wheel_motion(speed: float, command: float, limits: ActuatorLimits, duration: float) -> _WheelMotion:
-    """:class:`_WheelMotion` under ``limits`` (``duration``, the step's length, bounds no formula
-    here: the speed at a time within it does not depend on it)."""
-    return _WheelMotion(speed, command, limits.motor_time_constant, limits.max_wheel_accel)
+    @classmethod
+    def under(cls, start: float, command: float, limits: ActuatorLimits) -> WheelMotion:
+        """The motion from ``start`` (rad/s) towards ``command`` with the motor's lag and
+        acceleration cap."""
+        return cls(start, command, limits.motor_time_constant, limits.max_wheel_accel)
 
 
 def clamp_command(command: Real, max_wheel_speed: Real, xp: Math = SCALAR) -> Real:
