@@ -4,9 +4,10 @@ Run: ``.venv/bin/python benchmarks/bench_sweep.py [RUNS]`` (default 128 runs of 
 cut to 4 s, 100 Hz control, 1 kHz plant sub-steps); or ``make bench``.
 
 The same scenarios (built once, outside the timing) go through each backend with 2 workers, in
-chunks of 1 and of 8 runs. Start-up (spawning the pool, starting the local Ray instance on
-loopback) is timed apart from the runs. The baseline is ``--backend local``: the runs one after
-the other in this process. Ratios are printed beside the seconds.
+chunks of 8 and of 64 runs (each chunk one vectorised batch). Start-up (spawning the pool,
+starting the local Ray instance on loopback) is timed apart from the runs. The baseline is
+``--backend local``: the chunks of 64 one after the other in this process. Ratios are printed
+beside the seconds.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from wmr_slip_control.tools.backends import chunked, open_backend
 from wmr_slip_control.tools.sweep_spec import parse_spec
 
 WORKERS = 2
+LOCAL_CHUNK = 64
 
 
 def scenarios(runs: int) -> list[Scenario]:
@@ -52,11 +54,12 @@ def timed(backend_name: str, items: list[tuple[int, Scenario]], chunk: int) -> t
 def main() -> None:
     runs = int(sys.argv[1]) if len(sys.argv) > 1 else 128
     items = list(enumerate(scenarios(runs)))
-    _, local = timed("local", items, 1)
-    print(f"{runs} runs of 4 s, local (one process): {local:.2f} s, {local / runs * 1e3:.0f} ms per run")
+    _, local = timed("local", items, LOCAL_CHUNK)
+    print(f"{runs} runs of 4 s, local (one process, chunks of {LOCAL_CHUNK}): {local:.2f} s, "
+          f"{local / runs * 1e3:.0f} ms per run")
     print("| backend | chunk | start-up [s] | runs [s] | runs / local | runs / process (same chunk) |")
     print("|---|---|---|---|---|---|")
-    for chunk in (1, 8):
+    for chunk in (8, LOCAL_CHUNK):
         results = {name: timed(name, items, chunk) for name in ("process", "ray")}
         for name, (startup, duration) in results.items():
             print(f"| {name} | {chunk} | {startup:.2f} | {duration:.2f} | {duration / local:.2f} | "
