@@ -36,7 +36,7 @@ from .geometry import Pose2D, quaternion_to_yaw, wrap_angle
 from .kinematics import Slip, WheelSpeeds
 from .physics_config import Friction, PhysicsPlantConfig
 from .physics_model import mjcf, pair_friction
-from .plant import NOISE_DRAWS, PlantMeasurement, WheelMotion, with_noise
+from .plant import NOISE_DRAWS, PlantMeasurement, WheelMotion, held_command, with_noise
 from .slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, WHEEL_JOINTS, SlipField, contact_points
 from .timebase import NS_PER_S
 
@@ -134,13 +134,8 @@ class PhysicsPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
-        if dt_ns <= 0:
-            raise ValueError(f"plant step must be positive, got {dt_ns} ns")
-        if not (math.isfinite(command.left) and math.isfinite(command.right)):
-            raise ValueError(f"wheel command must be finite, got {command!r}")
         limits = self.config.limits
-        cmd_left = min(max(command.left, -limits.max_wheel_speed), limits.max_wheel_speed)
-        cmd_right = min(max(command.right, -limits.max_wheel_speed), limits.max_wheel_speed)
+        cmd_left, cmd_right = held_command(command, dt_ns, limits.max_wheel_speed)
         dt = dt_ns / NS_PER_S
         count = max(1, math.ceil(dt_ns / self._substep_ns - 1e-9))
         h = dt / count

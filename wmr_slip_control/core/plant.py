@@ -226,6 +226,19 @@ def clamp_command(command: Real, max_wheel_speed: Real, xp: Math = SCALAR) -> Re
     return xp.minimum(xp.maximum(command, -max_wheel_speed), max_wheel_speed)
 
 
+def held_command(command: WheelSpeeds, dt_ns: int, max_wheel_speed: float) -> tuple[float, float]:
+    """The command a plant holds for a step of ``dt_ns``: each side saturated at the motor's speed.
+
+    Raises:
+        ValueError: for a non-positive step or a non-finite command.
+    """
+    if dt_ns <= 0:
+        raise ValueError(f"plant step must be positive, got {dt_ns} ns")
+    if not (math.isfinite(command.left) and math.isfinite(command.right)):
+        raise ValueError(f"wheel command must be finite, got {command!r}")
+    return clamp_command(command.left, max_wheel_speed), clamp_command(command.right, max_wheel_speed)
+
+
 def _body_rates(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip: tuple[Real, Real, Real],
                 yaw: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real]:
     """(dX/dt, dY/dt, dyaw/dt, M, lateral speed) at one RK stage: kinematics.wheel_twist and
@@ -312,13 +325,7 @@ class SkidSteerPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
-        if dt_ns <= 0:
-            raise ValueError(f"plant step must be positive, got {dt_ns} ns")
-        if not (math.isfinite(command.left) and math.isfinite(command.right)):
-            raise ValueError(f"wheel command must be finite, got {command!r}")
-        limit = self.config.limits.max_wheel_speed
-        cmd_left = clamp_command(command.left, limit)
-        cmd_right = clamp_command(command.right, limit)
+        cmd_left, cmd_right = held_command(command, dt_ns, self.config.limits.max_wheel_speed)
         dt = dt_ns / NS_PER_S
         yaw_start = self._yaw
         forward_integral = 0.0
