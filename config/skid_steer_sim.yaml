@@ -55,7 +55,9 @@ skid_steer_sim:
                  "/tracker/error:1", "/tracker/cmd_twist:1", "/sim/slip_truth:1"]
       command_publishers: 1
       timeout: 30.0         # s
-      settle_time: 0.5      # s
+      # s: the graph being complete means this node has discovered every endpoint, not that every
+      # other pair has matched yet; in lockstep a first message lost to a late match stalls a step
+      settle_time: 2.0
     joints: [front_left_wheel_joint, rear_left_wheel_joint, front_right_wheel_joint, rear_right_wheel_joint]
     odom_frame: odom
     base_frame: base_link
