@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import operator
+import types
 from typing import Any
 
 import numpy as np
@@ -38,52 +39,34 @@ def _all(condition: Any) -> bool:
     return bool(condition.all()) if isinstance(condition, np.ndarray) else bool(condition)
 
 
-class ScalarMath:
-    """The :mod:`math` namespace for floats."""
-
-    sin = staticmethod(math.sin)
-    cos = staticmethod(math.cos)
-    atan = staticmethod(math.atan)
-    sqrt = staticmethod(math.sqrt)
-    exp = staticmethod(math.exp)
-    fmod = staticmethod(math.fmod)
-    hypot = staticmethod(math.hypot)
-    copysign = staticmethod(math.copysign)
-    isfinite = staticmethod(math.isfinite)
-    isinf = staticmethod(math.isinf)
-    minimum = staticmethod(min)
-    maximum = staticmethod(max)
-    where = staticmethod(_where)
-    any = staticmethod(bool)
-    all = staticmethod(bool)
-    logical_not = staticmethod(operator.not_)
+def _namespace(name: str, doc: str, **members: Any) -> types.ModuleType:
+    # A module, not a class: Python 3.11 specialises attribute loads on modules but not on
+    # classes, and a module's member is the function itself, with no staticmethod to unwrap.
+    # Every scalar equation makes several such loads per call: 4 % of the scalar simulator's
+    # run time (benchmarks/bench_batch.py).
+    namespace = types.ModuleType(name, doc)
+    for member, function in members.items():
+        setattr(namespace, member, function)
+    return namespace
 
 
-class ArrayMath:
-    """The same namespace for numpy arrays (one element per run)."""
-
-    sin = staticmethod(np.sin)
-    cos = staticmethod(np.cos)
-    atan = staticmethod(np.arctan)
-    sqrt = staticmethod(np.sqrt)
-    exp = staticmethod(np.exp)
-    fmod = staticmethod(np.fmod)
-    hypot = staticmethod(np.hypot)
-    copysign = staticmethod(np.copysign)
-    isfinite = staticmethod(np.isfinite)
-    isinf = staticmethod(np.isinf)
-    minimum = staticmethod(np.minimum)
-    maximum = staticmethod(np.maximum)
-    where = staticmethod(np.where)
-    any = staticmethod(_any)
-    all = staticmethod(_all)
-    logical_not = staticmethod(np.logical_not)
+_SCALAR_MEMBERS = dict(
+    sin=math.sin, cos=math.cos, atan=math.atan, sqrt=math.sqrt, exp=math.exp, fmod=math.fmod, hypot=math.hypot,
+    copysign=math.copysign, isfinite=math.isfinite, isinf=math.isinf, minimum=min, maximum=max, where=_where,
+    any=bool, all=bool, logical_not=operator.not_)
+_ARRAY_MEMBERS = dict(
+    sin=np.sin, cos=np.cos, atan=np.arctan, sqrt=np.sqrt, exp=np.exp, fmod=np.fmod, hypot=np.hypot,
+    copysign=np.copysign, isfinite=np.isfinite, isinf=np.isinf, minimum=np.minimum, maximum=np.maximum,
+    where=np.where, any=_any, all=_all, logical_not=np.logical_not)
+assert _SCALAR_MEMBERS.keys() == _ARRAY_MEMBERS.keys()
 
 
 Real = Any
 """A float, or a numpy array of floats with one element per run."""
 Math = Any
-""":class:`ScalarMath` or :class:`ArrayMath` (typed loosely: their members mirror each other but
-numpy's overloads and math's signatures have no common static type)."""
-SCALAR: Math = ScalarMath
-ARRAY: Math = ArrayMath
+""":data:`SCALAR` or :data:`ARRAY` (typed loosely: their members mirror each other but numpy's
+overloads and math's signatures have no common static type)."""
+SCALAR: Math = _namespace("scalar_math", "The math namespace for floats: math, min/max and conditionals.",
+                          **_SCALAR_MEMBERS)
+ARRAY: Math = _namespace("array_math", "The same namespace for numpy arrays (one element per run).",
+                         **_ARRAY_MEMBERS)

@@ -21,7 +21,9 @@ class Pose2D(NamedTuple):
 def wrap_angle(angle: Real, xp: Math = SCALAR) -> Real:
     """Map an angle in radians to the interval (-pi, pi] (floats or arrays, see :mod:`.arraymath`)."""
     wrapped = xp.fmod(angle + math.pi, TWO_PI)
-    return xp.where(wrapped <= 0.0, wrapped + TWO_PI, wrapped) - math.pi
+    # Adding TWO_PI times the condition (1 or 0) is the branch without a where() call, on floats
+    # and arrays alike: wrapped + 0.0 is wrapped exactly for wrapped > 0 (and NaN stays NaN).
+    return wrapped + TWO_PI * (wrapped <= 0.0) - math.pi
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:

@@ -300,6 +300,14 @@ class SkidSteerPlant:
         geometry = config.geometry
         self._slip_rows = (*slip_field.rows, 0.5 * geometry.wheelbase, 0.5 * geometry.track_width)
         self._substep_ns = config.max_substep * NS_PER_S
+        # The hot loop's constants, looked up once (the config is frozen).
+        limits = config.limits
+        self._max_wheel_speed = limits.max_wheel_speed
+        self._lag = limits.motor_time_constant
+        self._accel = limits.max_wheel_accel
+        self._wheel_radius = geometry.wheel_radius
+        self._track_width = geometry.track_width
+        self._noise = config.noise if config.noise.enabled else None
         self._rng = np.random.default_rng(config.noise.seed)
         self.time_ns = 0
         self._x, self._y, self._yaw = config.initial_pose
@@ -325,7 +333,7 @@ class SkidSteerPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
-        cmd_left, cmd_right = held_command(command, dt_ns, self.config.limits.max_wheel_speed)
+        cmd_left, cmd_right = held_command(command, dt_ns, self._max_wheel_speed)
         dt = dt_ns / NS_PER_S
         yaw_start = self._yaw
         forward_integral = 0.0
@@ -333,10 +341,12 @@ class SkidSteerPlant:
         angle_left_start = self._angle_left
         angle_right_start = self._angle_right
         boundaries = self._substep_boundaries(dt_ns)
-        for start, end in zip(boundaries[:-1], boundaries[1:]):
+        start = boundaries[0]
+        for end in boundaries[1:]:
             forward, lateral = self._substep(start, end, cmd_left, cmd_right)
             forward_integral += forward
             lateral_integral += lateral
+            start = end
         self.time_ns += dt_ns
         self._last = self._measure(
             forward_integral / dt,
@@ -353,11 +363,15 @@ class SkidSteerPlant:
         step integrates a smooth slip."""
         count = max(1, math.ceil(dt_ns / self._substep_ns - 1e-9))
         start_ns = self.time_ns
-        boundaries = [(start_ns + dt_ns * k // count) / NS_PER_S for k in range(count + 1)]
-        if not self._events:
+        if count == 1:
+            # The common case (a control period within one sub-step), without the list comprehension.
+            boundaries = [start_ns / NS_PER_S, (start_ns + dt_ns) / NS_PER_S]
+        else:
+            boundaries = [(start_ns + dt_ns * k // count) / NS_PER_S for k in range(count + 1)]
+        events = self._events
+        if not events:
             return boundaries
         first, last = boundaries[0], boundaries[-1]
-        events = self._events
         k = bisect.bisect_right(events, first)
         if k == len(events) or events[k] >= last:
             return boundaries
@@ -368,19 +382,17 @@ class SkidSteerPlant:
         """Advance from ``t`` to ``t_end`` (s); returns the integrals of the forward and lateral
         body speed."""
         h = t_end - t
-        limits = self.config.limits
-        lag, accel = limits.motor_time_constant, limits.max_wheel_accel
-        left = wheel_motion(self._speed_left, cmd_left, lag, accel, h)
-        right = wheel_motion(self._speed_right, cmd_right, lag, accel, h)
-        geometry = self.config.geometry
+        lag, accel = self._lag, self._accel
+        start_left, mid_left, self._speed_left, travel_left = wheel_motion(self._speed_left, cmd_left, lag, accel, h)
+        start_right, mid_right, self._speed_right, travel_right = wheel_motion(self._speed_right, cmd_right, lag,
+                                                                              accel, h)
         # Sub-steps end at every slip jump, so a slip that is constant after t is constant up to t_end.
         self._x, self._y, self._yaw, forward, lateral = rk4_substep(
-            self._x, self._y, self._yaw, t, t_end, left[:3], right[:3], geometry.wheel_radius,
-            geometry.track_width, self._slip_at, self.slip_field.constant_after(t), self._spatial_slip)
-        self._speed_left = left[2]
-        self._speed_right = right[2]
-        self._angle_left += left[3]
-        self._angle_right += right[3]
+            self._x, self._y, self._yaw, t, t_end, (start_left, mid_left, self._speed_left),
+            (start_right, mid_right, self._speed_right), self._wheel_radius, self._track_width, self._slip_at,
+            self.slip_field.constant_after(t), self._spatial_slip)
+        self._angle_left += travel_left
+        self._angle_right += travel_right
         return forward, lateral
 
     def _slip_at(self, t: float, x: float, y: float, yaw: float, before: bool) -> tuple[float, float, float]:
@@ -388,14 +400,14 @@ class SkidSteerPlant:
 
     def _measure(self, forward: float, lateral: float, yaw_rate: float,
                  encoder_left: float, encoder_right: float) -> PlantMeasurement:
-        noise = self.config.noise
+        noise = self._noise
         x, y, yaw = self._x, self._y, self._yaw
-        if noise.enabled:
+        if noise is not None:
             x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = with_noise(
                 (x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right), noise.stds,
                 self._rng.standard_normal(NOISE_DRAWS))
-        true_slip = self.slip_field.side_slip(self.time_ns / NS_PER_S, self._x, self._y, self._yaw,
-                                              self.config.geometry)
+        # SlipField.side_slip with the rows and half-dimensions looked up once.
+        true_slip = Slip(*field_slip(self.time_ns / NS_PER_S, self._x, self._y, self._yaw, False, *self._slip_rows))
         return PlantMeasurement(
             self.time_ns, Pose2D(float(x), float(y), float(yaw)), float(forward), float(lateral),
             float(yaw_rate), float(encoder_left), float(encoder_right),

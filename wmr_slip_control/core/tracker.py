@@ -110,10 +110,10 @@ def tracking_error_of(x: Real, y: Real, yaw: Real, ref_x: Real, ref_y: Real, ref
     c = xp.cos(yaw)
     s = xp.sin(yaw)
     heading = ref_yaw - yaw
-    overflowed = xp.logical_not(xp.isfinite(heading))
-    if xp.any(overflowed):
+    finite = xp.isfinite(heading)
+    if not xp.all(finite):
         # Two finite headings of opposite sign near the float range overflow; their angles do not.
-        heading = xp.where(overflowed, wrap_angle(ref_yaw, xp) - wrap_angle(yaw, xp), heading)
+        heading = xp.where(finite, heading, wrap_angle(ref_yaw, xp) - wrap_angle(yaw, xp))
     return (c + sigma * s) * dx + (s - sigma * c) * dy, (-s + sigma * c) * dx + (c + sigma * s) * dy, \
         wrap_angle(heading, xp)
 
