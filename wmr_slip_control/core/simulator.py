@@ -139,7 +139,10 @@ def simulate(scenario: Scenario) -> SimulationResult:
                    else None)
     period_ns = scenario.control_period_ns
     dt = period_ns / NS_PER_S
-    rows: list[tuple[float, ...]] = []
+    # One flat list of floats rather than a tuple per step: floats are not tracked by the garbage
+    # collector, so the rows add no survivors that make its full collections more frequent (with
+    # a batch's results alive in the process, those cost the simulator a tenth of its run time).
+    values: list[float] = []
     measurement = plant.measurement
     for _ in range(scenario.steps):
         t = measurement.stamp_ns / NS_PER_S
@@ -154,7 +157,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
             raise ControlDivergenceError(
                 f"{scenario.name}: the closed loop diverged at t={t:.3f} s ({exc}); at this control "
                 "rate these gains need saturated actuators") from exc
-        rows.append(simulation_row(t, measurement, plant.true_pose, reference, out, slip))
+        values.extend(simulation_row(t, measurement, plant.true_pose, reference, out, slip))
         measurement = plant.step(out.wheels, period_ns)
-    table = np.array(rows, dtype=np.float64)
+    table = np.array(values, dtype=np.float64).reshape(-1, len(COLUMNS))
     return SimulationResult(scenario, {name: column.copy() for name, column in zip(COLUMNS, table.T, strict=True)})
