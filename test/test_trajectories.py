@@ -85,6 +85,13 @@ def test_reference_rates_match_central_differences_of_the_sampled_speed_and_yaw_
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))
+def test_sample_with_rates_is_sample_and_rates_from_one_evaluation(name):
+    traj = _built(name)
+    for t in TIMES:
+        assert traj.sample_with_rates(t) == (traj.sample(t), traj.rates(t))
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
 def test_without_a_jerk_function_the_rates_come_from_a_difference_of_the_acceleration(name):
     traj = _built(name)
     differenced = ParametricTrajectory(traj.position, traj.velocity, traj.acceleration)

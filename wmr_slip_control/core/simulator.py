@@ -146,11 +146,14 @@ def simulate(scenario: Scenario) -> SimulationResult:
     measurement = plant.measurement
     for _ in range(scenario.steps):
         t = measurement.stamp_ns / NS_PER_S
-        reference = trajectory.sample(t)
+        if feedforward is not None:
+            reference, rates = trajectory.sample_with_rates(t)
+        else:
+            reference = trajectory.sample(t)
         try:
             slip = observer.update(measured_input(measurement)).slip
             if feedforward is not None:
-                out = feedforward.update(measurement.pose, reference, slip, dt, trajectory.rates(t))
+                out = feedforward.update(measurement.pose, reference, slip, dt, rates)
             else:
                 out = tracker.update(measurement.pose, reference, slip, dt)
         except (ControlDivergenceError, ObserverStepError) as exc:

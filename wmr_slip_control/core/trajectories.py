@@ -144,19 +144,31 @@ class ParametricTrajectory:
         anchor = self._heading_at_grid(int(t // HEADING_GRID_STEP))
         return anchor + wrap_angle(tangent - anchor)
 
-    def sample(self, t: float) -> ReferenceSample:
-        """The reference at time ``t`` (seconds since the trajectory start, t >= 0)."""
+    def _motion(self, t: float) -> tuple[float, float, float, float, float]:
+        """``(x', y', x'', y'', v_r^2)`` at ``t``, checked: the reference needs a finite t >= 0
+        and a speed to give a heading."""
         if not (math.isfinite(t) and t >= 0.0):
             raise TrajectoryError(f"{self.name}: reference time must be finite and >= 0, got {t!r}")
-        x, y = self.position(t)
         dx, dy = self.velocity(t)
         ddx, ddy = self.acceleration(t)
         speed_sq = dx * dx + dy * dy
         if speed_sq < MIN_REFERENCE_SPEED * MIN_REFERENCE_SPEED:
             raise TrajectoryError(f"{self.name}: reference speed is zero at t={t:.6g} s, heading undefined")
+        return dx, dy, ddx, ddy, speed_sq
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time ``t`` (seconds since the trajectory start, t >= 0)."""
+        return self._sample(t, *self._motion(t))
+
+    def _sample(self, t: float, dx: float, dy: float, ddx: float, ddy: float, speed_sq: float) -> ReferenceSample:
+        x, y = self.position(t)
         return ReferenceSample(x, y, self._continuous(t, math.atan2(dy, dx)), math.sqrt(speed_sq),
                                (dx * ddy - dy * ddx) / speed_sq)
 
+    def sample_with_rates(self, t: float) -> tuple[ReferenceSample, ReferenceRates]:
+        """:meth:`sample` and :meth:`rates` at ``t`` from one evaluation of the derivatives."""
+        motion = self._motion(t)
+        return self._sample(t, *motion), self._rates(t, *motion)
 
     def _differenced_jerk(self, t: float) -> tuple[float, float]:
         ahead = self.acceleration(t + JERK_STEP)
@@ -170,14 +182,10 @@ class ParametricTrajectory:
         (the ``x'' y''`` terms cancel) and ``d(v_r^2)/dt = 2 (x' x'' + y' y'')``, hence
         ``domega_r/dt = (dN/dt - 2 omega_r (x' x'' + y' y'')) / v_r^2``.
         """
-        if not (math.isfinite(t) and t >= 0.0):
-            raise TrajectoryError(f"{self.name}: reference time must be finite and >= 0, got {t!r}")
-        dx, dy = self.velocity(t)
-        ddx, ddy = self.acceleration(t)
+        return self._rates(t, *self._motion(t))
+
+    def _rates(self, t: float, dx: float, dy: float, ddx: float, ddy: float, speed_sq: float) -> ReferenceRates:
         jx, jy = self.jerk(t)
-        speed_sq = dx * dx + dy * dy
-        if speed_sq < MIN_REFERENCE_SPEED * MIN_REFERENCE_SPEED:
-            raise TrajectoryError(f"{self.name}: reference speed is zero at t={t:.6g} s, heading undefined")
         along = dx * ddx + dy * ddy
         omega = (dx * ddy - dy * ddx) / speed_sq
         return ReferenceRates(along / math.sqrt(speed_sq), (dx * jy - dy * jx - 2.0 * omega * along) / speed_sq)

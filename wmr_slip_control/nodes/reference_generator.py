@@ -327,8 +327,7 @@ class ReferenceGenerator(WmrNode):
             if self._path_due:
                 self._publish_path()
             try:
-                sample = self._trajectory.sample(t)
-                rates = self._trajectory.rates(t)
+                sample, rates = self._trajectory.sample_with_rates(t)
             except TrajectoryError as exc:
                 self.get_logger().error(f"{exc}; no reference published", throttle_duration_sec=5.0)
                 return
