@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from wmr_slip_control.core.reference_buffer import ReferenceBuffer, interpolate
-from wmr_slip_control.core.trajectories import ReferenceSample, TrajectorySpec
+from wmr_slip_control.core.reference_buffer import RatesBuffer, ReferenceBuffer, interpolate
+from wmr_slip_control.core.trajectories import ReferenceRates, ReferenceSample, TrajectorySpec
 
 MS = 1_000_000
 
@@ -61,3 +61,12 @@ def test_the_oldest_sample_is_forgotten_beyond_the_capacity_and_out_of_order_put
     assert buffer.at(25 * MS).x == pytest.approx(25.0)
     buffer.put(30 * MS, ReferenceSample(-1.0, 0.0, 0.0, 0.0, 0.0))
     assert buffer.exact(30 * MS).x == -1.0 and len(buffer) == 3
+
+
+def test_rates_are_held_exactly_interpolated_linearly_and_held_after_the_newest():
+    buffer = RatesBuffer(4, max_hold_ns=20)
+    buffer.put(0, ReferenceRates(0.0, 1.0))
+    buffer.put(100, ReferenceRates(1.0, -1.0))
+    assert buffer.exact(100) == ReferenceRates(1.0, -1.0) and buffer.exact(50) is None
+    assert buffer.at(25) == ReferenceRates(0.25, 0.5)
+    assert buffer.at(120) == ReferenceRates(1.0, -1.0) and buffer.at(121) is None

@@ -62,7 +62,6 @@ than 1 s ahead of the node clock is dropped with a throttled warning per topic (
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections import OrderedDict, deque
 from collections.abc import Callable
@@ -80,7 +79,7 @@ from ..core.gate import EnableGate, GateState
 from ..core.geometry import Pose2D
 from ..core.kinematics import BodyTwist, Slip, WheelSpeeds
 from ..core.latency import compensation_horizon, predicted_pose
-from ..core.reference_buffer import ReferenceBuffer
+from ..core.reference_buffer import RatesBuffer, ReferenceBuffer
 from ..core.stamps import StampKind, StampSequence
 from ..core.timebase import NS_PER_S, seconds_to_ns
 from ..core.tracker import STOPPED, ControlDivergenceError
@@ -118,49 +117,6 @@ class _Stamped(OrderedDict):
         self[stamp] = value
         while len(self) > INPUT_BUFFER:
             self.popitem(last=False)
-
-
-class _Rates:
-    """The reference's rates by stamp, looked up like :class:`~.core.reference_buffer.ReferenceBuffer`
-    looks up references: exactly, or interpolated between the two around a stamp and held up to
-    ``max_hold_ns`` after the newest (the rates are linear in time between two references as
-    closely as v_r and omega_r are)."""
-
-    def __init__(self, max_hold_ns: int) -> None:
-        self.max_hold_ns = max_hold_ns
-        self._stamps: list[int] = []
-        self._rates: list[ReferenceRates] = []
-
-    def clear(self) -> None:
-        self._stamps.clear()
-        self._rates.clear()
-
-    def put(self, stamp_ns: int, rates: ReferenceRates) -> None:
-        i = bisect.bisect_left(self._stamps, stamp_ns)
-        if i < len(self._stamps) and self._stamps[i] == stamp_ns:
-            self._rates[i] = rates
-            return
-        self._stamps.insert(i, stamp_ns)
-        self._rates.insert(i, rates)
-        if len(self._stamps) > INPUT_BUFFER:
-            del self._stamps[0], self._rates[0]
-
-    def exact(self, stamp_ns: int) -> ReferenceRates | None:
-        i = bisect.bisect_left(self._stamps, stamp_ns)
-        return self._rates[i] if i < len(self._stamps) and self._stamps[i] == stamp_ns else None
-
-    def at(self, stamp_ns: int) -> ReferenceRates | None:
-        stamps = self._stamps
-        i = bisect.bisect_left(stamps, stamp_ns)
-        if i < len(stamps) and stamps[i] == stamp_ns:
-            return self._rates[i]
-        if i == len(stamps):
-            return self._rates[-1] if stamps and stamp_ns - stamps[-1] <= self.max_hold_ns else None
-        if i == 0:
-            return None
-        fraction = (stamp_ns - stamps[i - 1]) / (stamps[i] - stamps[i - 1])
-        a, b = self._rates[i - 1], self._rates[i]
-        return ReferenceRates(a.dv + fraction * (b.dv - a.dv), a.domega + fraction * (b.domega - a.domega))
 
 
 class TrackerNode(ManagedNode):
@@ -214,7 +170,7 @@ class TrackerNode(ManagedNode):
         self._gate = EnableGate(values["require_enable"])
         self._sequence = StampSequence(UNTIMED_MAX_INTERVAL_NS)
         self._references = ReferenceBuffer(INPUT_BUFFER, UNTIMED_MAX_INTERVAL_NS)
-        self._rates = _Rates(UNTIMED_MAX_INTERVAL_NS)
+        self._rates = RatesBuffer(INPUT_BUFFER, UNTIMED_MAX_INTERVAL_NS)
         self._configure(values)
         self._tracker: Tracker = self._build(values)
         self._forget_inputs()
