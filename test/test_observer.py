@@ -483,9 +483,8 @@ def test_slip_max_must_lie_above_slip_min():
 
 def state(observer):
     """Everything an update reads: equal states give equal futures."""
-    channels = observer._channels
-    return (observer._last_stamp_ns, observer._last_yaw, observer._estimate, tuple(observer._filtered),
-            None if channels is None else tuple(c.estimate for c in channels))
+    return (observer._last_stamp_ns, observer._last_yaw, observer._slip_values, tuple(observer._filtered),
+            observer._channels)
 
 
 HOSTILE = [

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from wmr_slip_control.core.geometry import Pose2D
-from wmr_slip_control.core.kinematics import SkidSteerGeometry, WheelSpeeds
+from wmr_slip_control.core.kinematics import SkidSteerGeometry, Slip, WheelSpeeds
 from wmr_slip_control.core.plant import (
     ActuatorLimits,
     PlantConfig,
@@ -477,15 +477,25 @@ def test_a_slip_step_inside_a_sub_step_ends_that_sub_step(step_time):
     assert plant.true_pose.yaw == pytest.approx(1.5 * step_time + 0.9 * (3.1 - step_time), abs=1e-9)
 
 
-def test_the_integrators_rates_are_the_kinematic_model():
-    # plant._body_rates fuses Eq. 5 and Eq. 12 for speed; it must equal the kinematics module's
-    # forward_kinematics followed by pose_rate.
-    from wmr_slip_control.core.kinematics import Slip, forward_kinematics, pose_rate
-    from wmr_slip_control.core.plant import _body_rates
+@pytest.mark.parametrize("wl, wr, slip, yaw", [(30.0, 36.0, Slip(0.4, 0.1, 0.2), 0.7),
+                                               (-5.0, 12.0, Slip(-0.3, 0.6, -0.1), -2.9)])
+def test_an_rk4_substep_follows_the_kinematic_models_arc(wl, wr, slip, yaw):
+    # Constant wheels and slip give a constant twist (Eq. 5) and, by Eq. 12, an exact arc:
+    # x' = M (cos + sigma sin), y' = M (sin - sigma cos) with yaw = yaw0 + omega t. RK4's local
+    # error over 1 ms is O(h^5), far below the tolerance; a wrong stage or sign is not.
+    from wmr_slip_control.core.kinematics import forward_kinematics
+    from wmr_slip_control.core.plant import rk4_substep
 
     geometry = SkidSteerGeometry()
-    for wl, wr, slip, yaw in ((30.0, 36.0, Slip(0.4, 0.1, 0.2), 0.7), (-5.0, 12.0, Slip(-0.3, 0.6, -0.1), -2.9)):
-        twist = forward_kinematics(WheelSpeeds(wl, wr), slip, geometry)
-        dx, dy, dyaw = pose_rate(yaw, twist, slip.sigma)
-        rates = _body_rates(geometry.wheel_radius, geometry.track_width, wl, wr, slip, yaw)
-        assert rates == pytest.approx((dx, dy, dyaw, twist.v, -slip.sigma * twist.v), rel=1e-14, abs=1e-14)
+    twist = forward_kinematics(WheelSpeeds(wl, wr), slip, geometry)
+    h, x0, y0 = 1e-3, 1.5, -2.0
+    x, y, end_yaw, forward, lateral = rk4_substep(
+        x0, y0, yaw, 0.0, h, (wl, wl, wl), (wr, wr, wr), geometry.wheel_radius, geometry.track_width,
+        lambda *_: slip, True, False)
+    m, omega, sigma = twist.v, twist.omega, slip.sigma
+    turned = yaw + omega * h
+    d_sin, d_cos = math.sin(turned) - math.sin(yaw), math.cos(turned) - math.cos(yaw)
+    assert end_yaw == pytest.approx(turned, abs=1e-15)
+    assert x == pytest.approx(x0 + m / omega * (d_sin - sigma * d_cos), abs=1e-13)
+    assert y == pytest.approx(y0 + m / omega * (-d_cos - sigma * d_sin), abs=1e-13)
+    assert (forward, lateral) == pytest.approx((m * h, -sigma * m * h), rel=1e-14)

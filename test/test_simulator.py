@@ -11,12 +11,10 @@ import functools
 import numpy as np
 import pytest
 
-from wmr_slip_control.core.geometry import Pose2D
-from wmr_slip_control.core.kinematics import BodyTwist, Slip, WheelSpeeds
+from wmr_slip_control.core.kinematics import Slip
 from wmr_slip_control.core.limits import LimitReport
-from wmr_slip_control.core.plant import PlantMeasurement
 from wmr_slip_control.core.simulator import COLUMNS, SimulationResult, simulate, simulation_row
-from wmr_slip_control.core.tracker import ControlDivergenceError, TrackerOutput, TrackingError
+from wmr_slip_control.core.tracker import ControlDivergenceError, tracker_output
 from wmr_slip_control.core.trajectories import ReferenceSample
 from wmr_slip_control.params.scenario import load_scenario
 from wmr_slip_control.tools.paper import variant_of
@@ -220,27 +218,26 @@ def test_columns_are_the_documented_ones_in_order():
     )
 
 
-@pytest.mark.parametrize("speed_scale, saturated", [(0.5, 1.0), (1.0, 0.0)])
-def test_simulation_row_puts_every_value_under_its_column(speed_scale, saturated):
-    # Every input value is distinct, so a swapped group or field shows as a wrong column.
-    measurement = PlantMeasurement(
-        stamp_ns=0, pose=Pose2D(1.0, 2.0, 3.0), forward_speed=4.0, lateral_speed=-1.0, yaw_rate=5.0,
-        encoder_left=-2.0, encoder_right=-3.0, wheel_angle_left=-4.0, wheel_angle_right=-5.0,
-        true_slip=Slip(6.0, 7.0, 8.0))
-    out = TrackerOutput(
-        wheels=WheelSpeeds(9.0, 10.0), twist=BodyTwist(11.0, 12.0), demanded=BodyTwist(13.0, 14.0),
-        error=TrackingError(15.0, 16.0, 17.0), surfaces=(18.0, 19.0), slip_used=Slip(-6.0, -7.0, -8.0),
-        limits=LimitReport(speed_scale, 1.0, True))
-    row = simulation_row(0.25, measurement, Pose2D(20.0, 21.0, 22.0), ReferenceSample(23.0, 24.0, 25.0, 26.0, 27.0),
-                         out, Slip(28.0, 29.0, 30.0))
+@pytest.mark.parametrize("saturated", [1.0, 0.0])
+def test_simulation_row_puts_every_value_under_its_column(saturated):
+    # Every input value is distinct, so a swapped group or field shows as a wrong column. The
+    # tracker's values are placed by their record's fields (tracker_output), which the nodes read.
+    measured = (1.0, 2.0, 3.0, 4.0, -1.0, 5.0, -2.0, -3.0)
+    truth = (20.0, 21.0, 22.0, 6.0, 7.0, 8.0)
+    tracked = (15.0, 16.0, 17.0, 18.0, 19.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0, saturated)
+    out = tracker_output(tracked, Slip(-6.0, -7.0, -8.0), LimitReport(0.5 if saturated else 1.0, 1.0, True))
+    assert out.wheels == (9.0, 10.0) and out.twist == (11.0, 12.0) and out.demanded == (13.0, 14.0)
+    assert out.error == (15.0, 16.0, 17.0) and out.surfaces == (18.0, 19.0)
+    row = simulation_row(0.25, measured, truth, ReferenceSample(23.0, 24.0, 25.0, 26.0, 27.0), tracked,
+                         (28.0, 29.0, 30.0))
     assert all(type(value) is float for value in row)
     assert dict(zip(COLUMNS, row, strict=True)) == {
         "t": 0.25, "x": 1.0, "y": 2.0, "yaw": 3.0, "true_x": 20.0, "true_y": 21.0, "true_yaw": 22.0,
         "ref_x": 23.0, "ref_y": 24.0, "ref_yaw": 25.0, "ref_v": 26.0, "ref_omega": 27.0,
         "v": 4.0, "omega": 5.0,
-        "err_x": 15.0, "err_y": 16.0, "err_yaw": 17.0, "s4": 18.0, "s5": 19.0,
-        "cmd_left": 9.0, "cmd_right": 10.0, "cmd_v": 11.0, "cmd_omega": 12.0,
-        "demanded_v": 13.0, "demanded_omega": 14.0, "saturated": saturated,
+        "err_x": out.error.x, "err_y": out.error.y, "err_yaw": out.error.yaw, "s4": 18.0, "s5": 19.0,
+        "cmd_left": out.wheels.left, "cmd_right": out.wheels.right, "cmd_v": out.twist.v, "cmd_omega": out.twist.omega,
+        "demanded_v": out.demanded.v, "demanded_omega": out.demanded.omega, "saturated": float(out.limits.saturated),
         "est_left": 28.0, "est_right": 29.0, "est_sigma": 30.0,
         "true_left": 6.0, "true_right": 7.0, "true_sigma": 8.0,
     }

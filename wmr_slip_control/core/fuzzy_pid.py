@@ -40,13 +40,15 @@ from typing import Any
 
 from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D
-from .kinematics import BodyTwist, Slip
+from .kinematics import Slip
 from .tracker import (
     CommandHistory,
+    SlipValues,
     TrackerOutput,
+    TrackerValues,
     WheelMapping,
-    sideslip_reference,
-    tracking_error,
+    slip_aware_error,
+    tracker_output,
 )
 from .trajectories import ReferenceSample
 
@@ -190,14 +192,18 @@ class FuzzyPidTracker(CommandHistory):
         self._clear_channels()
 
     def update(self, pose: Pose2D, reference: ReferenceSample, estimate: Slip | None, dt: float) -> TrackerOutput:
+        values = self.advance(pose.x, pose.y, pose.yaw, reference, estimate, dt)
+        return tracker_output(values, self.mapping.slip_used(estimate), self._report)
+
+    def advance(self, x: float, y: float, yaw: float, reference: ReferenceSample, estimate: SlipValues | None,
+                dt: float) -> TrackerValues:
+        """:meth:`update` on values (see :meth:`~.tracker.SlidingModeTracker.advance`)."""
         slip = self.mapping.slip_used(estimate)
-        reference = sideslip_reference(reference, slip.sigma)
-        error = tracking_error(pose, reference, slip.sigma)
+        ref_v, x_e, y_e, theta_e = slip_aware_error(x, y, yaw, reference, slip)
         # The first step's dt is not a measured interval (CommandHistory): integrate nothing over it.
         step = dt if self.started else 0.0
-        demanded = BodyTwist(*fuzzy_pid_law(error.x, error.y, error.yaw, reference.v, reference.omega,
-                                            self.config.lateral_weight,
-                                            lambda e: self._longitudinal.update(e, step),
-                                            lambda e: self._heading.update(e, step)))
-        wheels, twist, report = self.command(demanded, slip, self.mapping, dt)
-        return TrackerOutput(wheels, twist, demanded, error, (math.nan, math.nan), slip, report)
+        v, omega = fuzzy_pid_law(x_e, y_e, theta_e, ref_v, reference.omega, self.config.lateral_weight,
+                                 lambda e: self._longitudinal.update(e, step), lambda e: self._heading.update(e, step))
+        left, right, twist_v, twist_omega, report = self.command_values(v, omega, slip[0], slip[1], self.mapping, dt)
+        return (x_e, y_e, theta_e, math.nan, math.nan, left, right, twist_v, twist_omega, v, omega,
+                1.0 if report.saturated else 0.0)

@@ -194,6 +194,10 @@ def accel_limited(left: Real, right: Real, previous_left: Real, previous_right: 
             xp.where(within, 1.0, xp.where(feasible, scale, mu)), common | kept)
 
 
+UNLIMITED = LimitReport(1.0, 1.0, True)
+"""The report of a command that no limit touched."""
+
+
 def limit_wheel_command(
     command: WheelSpeeds, previous: WheelSpeeds, limits: WheelCommandLimits, dt: float
 ) -> tuple[WheelSpeeds, LimitReport]:
@@ -204,14 +208,23 @@ def limit_wheel_command(
         ValueError: for a non-finite command, or a non-positive or non-finite ``dt`` when the
             acceleration limit applies.
     """
-    if not (math.isfinite(command.left) and math.isfinite(command.right)):
-        raise ValueError(f"wheel command must be finite, got {command!r}")
+    left, right, report = limit_wheel_values(command.left, command.right, previous.left, previous.right, limits, dt)
+    return (command if report is UNLIMITED else WheelSpeeds(left, right)), report
+
+
+def limit_wheel_values(left: float, right: float, previous_left: float, previous_right: float,
+                       limits: WheelCommandLimits, dt: float) -> tuple[float, float, LimitReport]:
+    """:func:`limit_wheel_command` on the sides' values, with the same checks: the limited sides
+    and the report (:data:`UNLIMITED` when nothing was limited)."""
+    if not (math.isfinite(left) and math.isfinite(right)):
+        raise ValueError(f"wheel command must be finite, got {WheelSpeeds(left, right)!r}")
     if not math.isinf(limits.max_wheel_accel) and not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"acceleration limiting needs a positive time step, got dt={dt!r}")
     left, right, speed_scale, accel_scale, kept = wheel_command_limited(
-        command.left, command.right, previous.left, previous.right, limits.max_wheel_speed, limits.max_wheel_accel, dt)
-    limited = command if speed_scale == 1.0 and accel_scale == 1.0 else WheelSpeeds(left, right)
-    return limited, LimitReport(speed_scale, accel_scale, bool(kept))
+        left, right, previous_left, previous_right, limits.max_wheel_speed, limits.max_wheel_accel, dt)
+    if speed_scale == 1.0 and accel_scale == 1.0:
+        return left, right, UNLIMITED
+    return left, right, LimitReport(speed_scale, accel_scale, bool(kept))
 
 
 def wheel_command_limited(left: Real, right: Real, previous_left: Real, previous_right: Real, max_wheel_speed: Real,

@@ -233,7 +233,7 @@ def filter_step(filtered: Filtered, a: Real, u_right: Real, wheel_right: Real, u
             w_l + a * (wheel_left - w_l), lateral + a * (lateral_input - lateral), speed_f + a * (speed - speed_f)]
 
 
-def filtered_slip(filtered: Filtered, held: tuple[Real, Real, Real], b_over_2r: Real, config: ObserverConfig,
+def filtered_slip(filtered: Filtered, held: tuple[Real, ...], b_over_2r: Real, config: ObserverConfig,
                   xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real, Real]:
     """Slip ratios of the filtered quantities, clamped; an unobservable one holds its ``held``
     value. Returns (left, right, sigma) and whether each was observable."""
@@ -262,24 +262,6 @@ def _held_unless(observable: Any, ratio: Real, held: Real, low: Real, high: Real
     return clamped if xp.all(observable) else xp.where(observable, clamped, held)
 
 
-class _Channel:
-    """One sliding-mode channel's estimate (see :func:`channel_step`)."""
-
-    __slots__ = ("estimate", "angular", "implicit")
-
-    def __init__(self, initial: float, angular: bool, implicit: bool) -> None:
-        self.estimate = initial
-        self.angular = angular
-        self.implicit = implicit
-
-    def update(self, measured: float, model_rate: float, switching_gain: float, linear_gain: float,
-               dt: float) -> float:
-        """One :func:`channel_step` of this channel; returns the injection."""
-        self.estimate, injection = channel_step(self.estimate, measured, model_rate, switching_gain, linear_gain,
-                                                dt, self.angular, self.implicit)
-        return float(injection)
-
-
 class SlidingModeSlipObserver:
     """Estimates s_L, s_R and sigma online; call :meth:`update` once per measurement."""
 
@@ -295,14 +277,18 @@ class SlidingModeSlipObserver:
 
     def reset(self) -> None:
         """Forget everything; the next update re-initialises the channels on its measurement."""
-        self._channels: tuple[_Channel, _Channel, _Channel, _Channel] | None = None
+        # The four channels' estimates (right yaw, left yaw, X, Y); None before the first measurement.
+        self._channels: tuple[float, float, float, float] | None = None
         self._last_stamp_ns = 0
         self._last_yaw = 0.0
-        self._estimate = SlipEstimate(0, 0.0, 0.0, 0.0, False, False, False)
+        self._slip_values: tuple[float, float, float, bool, bool, bool] = (0.0, 0.0, 0.0, False, False, False)
+        self._estimate: SlipEstimate | None = None
         self._filtered = [0.0] * 6
 
     @property
     def estimate(self) -> SlipEstimate:
+        if self._estimate is None:
+            self._estimate = SlipEstimate(self._last_stamp_ns, *self._slip_values)
         return self._estimate
 
     def update(self, measurement: ObserverInput) -> SlipEstimate:
@@ -320,54 +306,58 @@ class SlidingModeSlipObserver:
             ObserverDivergedError: the step would overflow the state (explicit form only);
                 nothing is changed.
         """
-        m = measurement
-        _check_bounds(m)
-        if self._channels is None:
-            return self._start(m)
-        if m.stamp_ns <= self._last_stamp_ns:
-            raise ObserverStepError(
-                f"observer input stamp {m.stamp_ns} ns is not after the previous {self._last_stamp_ns} ns")
-        dt = (m.stamp_ns - self._last_stamp_ns) * 1e-9
+        self.advance(*measurement)
+        return self.estimate
+
+    def advance(self, stamp_ns: int, x: float, y: float, yaw: float, forward_speed: float, wheel_left: float,
+                wheel_right: float) -> tuple[float, float, float]:
+        """:meth:`update` on the measurement's values (the fields of :class:`ObserverInput`), with
+        the same checks and errors, for a caller that reads only the slip: ``(left, right,
+        sigma)``; :attr:`estimate` builds the full record when asked."""
+        _check_bounds(stamp_ns, x, y, yaw, forward_speed, wheel_left, wheel_right)
         channels = self._channels
+        if channels is None:
+            self._start(stamp_ns, x, y, yaw, forward_speed, wheel_left, wheel_right)
+            return 0.0, 0.0, 0.0
+        if stamp_ns <= self._last_stamp_ns:
+            raise ObserverStepError(
+                f"observer input stamp {stamp_ns} ns is not after the previous {self._last_stamp_ns} ns")
+        dt = (stamp_ns - self._last_stamp_ns) * 1e-9
         estimates, u_right, u_left, lateral = observer_channels(
-            (channels[0].estimate, channels[1].estimate, channels[2].estimate, channels[3].estimate), self._last_yaw,
-            m.x, m.y, m.yaw, m.forward_speed, m.wheel_left, m.wheel_right, dt, self._gain_constants, self._implicit)
-        filtered = filter_step(self._filtered, dt / (self.config.filter_time_constant + dt), u_right, m.wheel_right,
-                               u_left, m.wheel_left, lateral, m.forward_speed)
+            channels, self._last_yaw, x, y, yaw, forward_speed, wheel_left, wheel_right, dt, self._gain_constants,
+            self._implicit)
+        filtered = filter_step(self._filtered, dt / (self.config.filter_time_constant + dt), u_right, wheel_right,
+                               u_left, wheel_left, lateral, forward_speed)
         # One test instead of ten: the sum is non-finite when a term is, and when the terms come
         # within a factor of ten of overflow, which is divergence too.
         if not math.isfinite(sum(filtered) + sum(estimates)):
             raise ObserverDivergedError(
-                f"observer diverged at stamp {m.stamp_ns} ns (explicit form with dt * linear_gain = "
+                f"observer diverged at stamp {stamp_ns} ns (explicit form with dt * linear_gain = "
                 f"{dt * self.config.linear_gain:.3g} > 2?); state kept, reset() to start again")
-        for channel, estimate in zip(channels, estimates):
-            channel.estimate = estimate
+        self._channels = estimates
         self._filtered = filtered
-        self._last_stamp_ns = m.stamp_ns
-        self._last_yaw = m.yaw
-        held = self._estimate
-        self._estimate = SlipEstimate(m.stamp_ns, *filtered_slip(filtered, (held.left, held.right, held.sigma),
-                                                                 self._b_over_2r, self.config))
-        return self._estimate
+        self._last_stamp_ns = stamp_ns
+        self._last_yaw = yaw
+        self._slip_values = values = filtered_slip(filtered, self._slip_values, self._b_over_2r, self.config)
+        self._estimate = None
+        return values[0], values[1], values[2]
 
-    def _start(self, m: ObserverInput) -> SlipEstimate:
-        implicit = self._implicit
-        self._channels = (_Channel(m.yaw, True, implicit), _Channel(m.yaw, True, implicit),
-                          _Channel(m.x, False, implicit), _Channel(m.y, False, implicit))
+    def _start(self, stamp_ns: int, x: float, y: float, yaw: float, forward_speed: float, wheel_left: float,
+               wheel_right: float) -> None:
+        self._channels = (yaw, yaw, x, y)
         k = self._two_r_over_b
         # Filter states consistent with zero slip, so the first estimates are exactly 0.
-        self._filtered = [k * m.wheel_right, m.wheel_right, -k * m.wheel_left, m.wheel_left, 0.0, m.forward_speed]
-        self._last_stamp_ns = m.stamp_ns
-        self._last_yaw = m.yaw
-        self._estimate = SlipEstimate(m.stamp_ns, 0.0, 0.0, 0.0, False, False, False)
-        return self._estimate
+        self._filtered = [k * wheel_right, wheel_right, -k * wheel_left, wheel_left, 0.0, forward_speed]
+        self._last_stamp_ns = stamp_ns
+        self._last_yaw = yaw
+        self._slip_values = (0.0, 0.0, 0.0, False, False, False)
+        self._estimate = None
 
 
 _VALUE_FIELDS = ObserverInput._fields[1:]
 
 
-def _check_bounds(m: ObserverInput) -> None:
-    stamp, x, y, yaw, speed, left, right = m
+def _check_bounds(stamp: int, x: float, y: float, yaw: float, speed: float, left: float, right: float) -> None:
     high = INPUT_BOUND
     low = -high
     # Comparisons with NaN are False, so this one expression also refuses NaN and inf; it is the
@@ -377,9 +367,8 @@ def _check_bounds(m: ObserverInput) -> None:
         return
     if not -STAMP_BOUND_NS <= stamp < STAMP_BOUND_NS:
         raise ObserverStepError(f"observer input stamp_ns = {stamp!r} is not an int64 nanosecond count")
-    for name, value in zip(_VALUE_FIELDS, m[1:]):
+    for name, value in zip(_VALUE_FIELDS, (x, y, yaw, speed, left, right), strict=True):
         if not math.isfinite(value):
             raise ObserverStepError(f"non-finite observer input {name} = {value!r} at stamp {stamp} ns")
         if abs(value) > high:
             raise ObserverStepError(f"observer input {name} = {value:.6g} at stamp {stamp} ns is beyond +-{high:g}")
-

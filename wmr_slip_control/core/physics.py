@@ -36,7 +36,7 @@ from .geometry import Pose2D, quaternion_to_yaw, wrap_angle
 from .kinematics import Slip, WheelSpeeds
 from .physics_config import Friction, PhysicsPlantConfig
 from .physics_model import mjcf, pair_friction
-from .plant import NOISE_DRAWS, PlantMeasurement, WheelMotion, held_command, with_noise
+from .plant import NOISE_DRAWS, MeasuredValues, PlantMeasurement, WheelMotion, clamp_command, held_command, with_noise
 from .slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, WHEEL_JOINTS, SlipField, contact_points
 from .timebase import NS_PER_S
 
@@ -116,17 +116,36 @@ class PhysicsPlant:
         # The state as Python floats, read once per control step (numpy element access costs more).
         self._qpos: list[float] = self._qpos_view.tolist()
         self._angles = self._wheel_angles()
-        self._last = self._measure(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0))
+        self._measured: MeasuredValues
+        self._true_slip: Slip
+        self._last: PlantMeasurement | None = None
+        self._measure(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0))
 
     @property
     def measurement(self) -> PlantMeasurement:
         """The latest measurement (the initial one before the first step)."""
+        if self._last is None:
+            x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = self._measured
+            angles = self._angles
+            self._last = PlantMeasurement(self.time_ns, Pose2D(x, y, yaw), forward, lateral, yaw_rate, encoder_left,
+                                          encoder_right, 0.5 * (angles[0] + angles[1]), 0.5 * (angles[2] + angles[3]),
+                                          self._true_slip)
         return self._last
+
+    @property
+    def measured(self) -> MeasuredValues:
+        """The latest measurement's values (see :data:`~.plant.MeasuredValues`)."""
+        return self._measured
 
     @property
     def true_pose(self) -> Pose2D:
         """Noise-free pose of base_link, for evaluation."""
         return Pose2D(self._qpos[0], self._qpos[1], self._yaw)
+
+    def true_values(self) -> tuple[float, float, float, float, float, float]:
+        """The noise-free pose and the slip measured over the last step, ``(x, y, yaw, left,
+        right, sigma)``, for evaluation."""
+        return (self._qpos[0], self._qpos[1], self._yaw, *self._true_slip)
 
     def step(self, command: WheelSpeeds, dt_ns: int) -> PlantMeasurement:
         """Hold ``command`` (rad/s per side) for ``dt_ns`` nanoseconds and measure.
@@ -134,8 +153,15 @@ class PhysicsPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
+        self.advance(*held_command(command, dt_ns, self.config.limits.max_wheel_speed), dt_ns)
+        return self.measurement
+
+    def advance(self, cmd_left: float, cmd_right: float, dt_ns: int) -> MeasuredValues:
+        """:meth:`step` for a caller that has checked its finite command and positive step, without
+        building the measurement's records: the measured values."""
         limits = self.config.limits
-        cmd_left, cmd_right = held_command(command, dt_ns, limits.max_wheel_speed)
+        cmd_left = clamp_command(cmd_left, limits.max_wheel_speed)
+        cmd_right = clamp_command(cmd_right, limits.max_wheel_speed)
         dt = dt_ns / NS_PER_S
         count = max(1, math.ceil(dt_ns / self._substep_ns - 1e-9))
         h = dt / count
@@ -176,9 +202,8 @@ class PhysicsPlant:
         dy = qpos[1] - y0
         middle_yaw = 0.5 * (yaw0 + self._yaw)
         c, s = math.cos(middle_yaw), math.sin(middle_yaw)
-        self._last = self._measure((c * dx + s * dy) / dt, (c * dy - s * dx) / dt, (self._yaw - yaw0) / dt,
-                                   wheel_rates)
-        return self._last
+        self._measure((c * dx + s * dy) / dt, (c * dy - s * dx) / dt, (self._yaw - yaw0) / dt, wheel_rates)
+        return self._measured
 
     def _wheel_angles(self) -> tuple[float, ...]:
         qpos = self._qpos
@@ -207,29 +232,24 @@ class PhysicsPlant:
                 self.model.pair_friction[self._pairs[index]] = pair_friction(friction)
                 self._pair_friction[index] = friction
 
-    def _measure(self, forward: float, lateral: float, yaw_rate: float,
-                 wheel_rates: tuple[float, ...]) -> PlantMeasurement:
+    def _measure(self, forward: float, lateral: float, yaw_rate: float, wheel_rates: tuple[float, ...]) -> None:
         geometry = self.config.geometry
         r = geometry.wheel_radius
         half_turn = 0.5 * geometry.track_width * yaw_rate
         ground_left, ground_right = forward - half_turn, forward + half_turn
-        true_slip = Slip(
+        self._true_slip = Slip(
             0.5 * (wheel_slip(ground_left, r * wheel_rates[0]) + wheel_slip(ground_left, r * wheel_rates[1])),
             0.5 * (wheel_slip(ground_right, r * wheel_rates[2]) + wheel_slip(ground_right, r * wheel_rates[3])),
             body_sigma(forward, lateral),
         )
         encoder_left = 0.5 * (wheel_rates[0] + wheel_rates[1])
         encoder_right = 0.5 * (wheel_rates[2] + wheel_rates[3])
-        x, y, yaw = self._qpos[0], self._qpos[1], self._yaw
+        values: MeasuredValues = (self._qpos[0], self._qpos[1], self._yaw, forward, lateral, yaw_rate, encoder_left,
+                                  encoder_right)
         noise = self.config.noise
         if noise.enabled:
             # The kinematic plant's noise and draw order, so that a seed means the same noise on both plants.
-            x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = with_noise(
-                (x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right), noise.stds,
-                self._rng.standard_normal(NOISE_DRAWS))
-        angles = self._angles
-        return PlantMeasurement(
-            self.time_ns, Pose2D(float(x), float(y), float(yaw)), float(forward), float(lateral), float(yaw_rate),
-            float(encoder_left), float(encoder_right), 0.5 * (angles[0] + angles[1]), 0.5 * (angles[2] + angles[3]),
-            true_slip,
-        )
+            noisy = with_noise(values, noise.stds, self._rng.standard_normal(NOISE_DRAWS))
+            values = tuple(float(v) for v in noisy)  # type: ignore[assignment]
+        self._measured = values
+        self._last = None

@@ -20,7 +20,7 @@ from typing import Protocol
 
 from .geometry import Pose2D
 from .kinematics import SkidSteerGeometry, WheelSpeeds
-from .plant import ActuatorLimits, PlantConfig, PlantMeasurement, SkidSteerPlant
+from .plant import ActuatorLimits, MeasuredValues, PlantConfig, PlantMeasurement, SkidSteerPlant
 from .slip import SlipField
 
 MAX_NOSLIP_ITERATIONS = 100
@@ -319,9 +319,16 @@ class Plant(Protocol):
     def measurement(self) -> PlantMeasurement: ...
 
     @property
+    def measured(self) -> MeasuredValues: ...
+
+    @property
     def true_pose(self) -> Pose2D: ...
 
+    def true_values(self) -> tuple[float, float, float, float, float, float]: ...
+
     def step(self, command: WheelSpeeds, dt_ns: int) -> PlantMeasurement: ...
+
+    def advance(self, cmd_left: float, cmd_right: float, dt_ns: int) -> MeasuredValues: ...
 
 
 def build_plant(config: PlantConfig, slip_field: SlipField) -> Plant:

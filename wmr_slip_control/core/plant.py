@@ -148,6 +148,12 @@ class PlantMeasurement(NamedTuple):
     true_slip: Slip
 
 
+MeasuredValues = tuple[float, float, float, float, float, float, float, float]
+"""A measurement's values as :meth:`SkidSteerPlant.advance` returns them: ``(x, y, yaw,
+forward_speed, lateral_speed, yaw_rate, encoder_left, encoder_right)``, the fields of
+:class:`PlantMeasurement` that a controller reads, noise included."""
+
+
 def wheel_motion(speed: Real, command: Real, lag: Real, accel: Real, h: Real,
                  xp: Math = SCALAR) -> tuple[Real, Real, Real, Real]:
     """One side's wheel over a sub-step of ``h`` s with a held ``command`` (rad/s), from
@@ -239,16 +245,6 @@ def held_command(command: WheelSpeeds, dt_ns: int, max_wheel_speed: float) -> tu
     return clamp_command(command.left, max_wheel_speed), clamp_command(command.right, max_wheel_speed)
 
 
-def _body_rates(r: Real, b: Real, wheel_left: Real, wheel_right: Real, slip: tuple[Real, Real, Real],
-                yaw: Real, xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real]:
-    """(dX/dt, dY/dt, dyaw/dt, M, lateral speed) at one RK stage: kinematics.wheel_twist and
-    slip_velocity (Eq. 5, 12) for ``slip = (left, right, sigma)``."""
-    forward, yaw_rate = wheel_twist(r, b, wheel_left, wheel_right, slip[0], slip[1])
-    sigma = slip[2]
-    dx, dy = slip_velocity(forward, sigma, xp.cos(yaw), xp.sin(yaw), xp)
-    return dx, dy, yaw_rate, forward, -sigma * forward
-
-
 def rk4_increment(h: Real, k1: Real, k2: Real, k3: Real, k4: Real) -> Real:
     """The classical RK4 increment ``h (k1 + 2 (k2 + k3) + k4) / 6`` over a step of ``h`` s."""
     return h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
@@ -265,26 +261,41 @@ def rk4_substep(x: Real, y: Real, yaw: Real, t: Real, t_end: Real, left: tuple[R
     the start, the mid-point and the end (``left``, ``right``); returns the new pose and the
     integrals of the forward and lateral body speed. The slip is evaluated at each stage's pose
     (``spatial``) or once per stage time, and only once when ``constant`` over the sub-step; the
-    last stage takes the slip just before ``t_end``, exactly at it."""
+    last stage takes the slip just before ``t_end``, exactly at it.
+
+    Each stage's rates are Eq. 5 (:func:`~.kinematics.wheel_twist`) and Eq. 12
+    (:func:`~.kinematics.slip_velocity`); stages 2 and 3 see the same wheels, and without a
+    spatial slip the same slip, hence the same body twist.
+    """
     h = t_end - t
     half = 0.5 * h
     slip = slip_at(t, x, y, yaw, False)
-    k1 = _body_rates(r, b, left[0], right[0], slip, yaw, xp)
-    x2, y2, yaw2 = x + half * k1[0], y + half * k1[1], yaw + half * k1[2]
+    forward1, yaw_rate1 = wheel_twist(r, b, left[0], right[0], slip[0], slip[1])
+    sigma1 = slip[2]
+    dx1, dy1 = slip_velocity(forward1, sigma1, xp.cos(yaw), xp.sin(yaw), xp)
+    yaw2 = yaw + half * yaw_rate1
     if not constant:
-        slip = slip_at(t + half, x2, y2, yaw2, False)
-    k2 = _body_rates(r, b, left[1], right[1], slip, yaw2, xp)
-    x3, y3, yaw3 = x + half * k2[0], y + half * k2[1], yaw + half * k2[2]
+        slip = slip_at(t + half, x + half * dx1, y + half * dy1, yaw2, False)
+    forward2, yaw_rate2 = wheel_twist(r, b, left[1], right[1], slip[0], slip[1])
+    sigma2 = slip[2]
+    dx2, dy2 = slip_velocity(forward2, sigma2, xp.cos(yaw2), xp.sin(yaw2), xp)
+    yaw3 = yaw + half * yaw_rate2
+    forward3, yaw_rate3, sigma3 = forward2, yaw_rate2, sigma2
     if spatial:
-        slip = slip_at(t + half, x3, y3, yaw3, False)
-    k3 = _body_rates(r, b, left[1], right[1], slip, yaw3, xp)
-    x4, y4, yaw4 = x + h * k3[0], y + h * k3[1], yaw + h * k3[2]
+        slip = slip_at(t + half, x + half * dx2, y + half * dy2, yaw3, False)
+        forward3, yaw_rate3 = wheel_twist(r, b, left[1], right[1], slip[0], slip[1])
+        sigma3 = slip[2]
+    dx3, dy3 = slip_velocity(forward3, sigma3, xp.cos(yaw3), xp.sin(yaw3), xp)
+    yaw4 = yaw + h * yaw_rate3
     if not constant:
-        slip = slip_at(t_end, x4, y4, yaw4, True)
-    k4 = _body_rates(r, b, left[2], right[2], slip, yaw4, xp)
-    return (x + rk4_increment(h, k1[0], k2[0], k3[0], k4[0]), y + rk4_increment(h, k1[1], k2[1], k3[1], k4[1]),
-            yaw + rk4_increment(h, k1[2], k2[2], k3[2], k4[2]), rk4_increment(h, k1[3], k2[3], k3[3], k4[3]),
-            rk4_increment(h, k1[4], k2[4], k3[4], k4[4]))
+        slip = slip_at(t_end, x + h * dx3, y + h * dy3, yaw4, True)
+    forward4, yaw_rate4 = wheel_twist(r, b, left[2], right[2], slip[0], slip[1])
+    sigma4 = slip[2]
+    dx4, dy4 = slip_velocity(forward4, sigma4, xp.cos(yaw4), xp.sin(yaw4), xp)
+    return (x + rk4_increment(h, dx1, dx2, dx3, dx4), y + rk4_increment(h, dy1, dy2, dy3, dy4),
+            yaw + rk4_increment(h, yaw_rate1, yaw_rate2, yaw_rate3, yaw_rate4),
+            rk4_increment(h, forward1, forward2, forward3, forward4),
+            rk4_increment(h, -sigma1 * forward1, -sigma2 * forward2, -sigma3 * forward3, -sigma4 * forward4))
 
 
 class SkidSteerPlant:
@@ -315,17 +326,33 @@ class SkidSteerPlant:
         self._speed_right = 0.0
         self._angle_left = 0.0
         self._angle_right = 0.0
-        self._last = self._measure(0.0, 0.0, 0.0, 0.0, 0.0)
+        self._measured = self._measure(0.0, 0.0, 0.0, 0.0, 0.0)
+        self._last: PlantMeasurement | None = None
 
     @property
     def measurement(self) -> PlantMeasurement:
         """The latest measurement (the initial one before the first step)."""
+        if self._last is None:
+            x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = self._measured
+            self._last = PlantMeasurement(self.time_ns, Pose2D(x, y, yaw), forward, lateral, yaw_rate, encoder_left,
+                                          encoder_right, self._angle_left, self._angle_right,
+                                          Slip(*self.true_values()[3:]))
         return self._last
+
+    @property
+    def measured(self) -> MeasuredValues:
+        """The latest measurement's values (see :data:`MeasuredValues`)."""
+        return self._measured
 
     @property
     def true_pose(self) -> Pose2D:
         """Noise-free pose, for evaluation."""
         return Pose2D(self._x, self._y, self._yaw)
+
+    def true_values(self) -> tuple[float, float, float, float, float, float]:
+        """The noise-free pose and the true slip now, ``(x, y, yaw, left, right, sigma)``, for evaluation."""
+        x, y, yaw = self._x, self._y, self._yaw
+        return (x, y, yaw, *field_slip(self.time_ns / NS_PER_S, x, y, yaw, False, *self._slip_rows))
 
     def step(self, command: WheelSpeeds, dt_ns: int) -> PlantMeasurement:
         """Hold ``command`` (rad/s per side) for ``dt_ns`` nanoseconds and measure.
@@ -333,7 +360,14 @@ class SkidSteerPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
-        cmd_left, cmd_right = held_command(command, dt_ns, self._max_wheel_speed)
+        self.advance(*held_command(command, dt_ns, self._max_wheel_speed), dt_ns)
+        return self.measurement
+
+    def advance(self, cmd_left: float, cmd_right: float, dt_ns: int) -> MeasuredValues:
+        """:meth:`step` for a caller that has checked its finite command and positive step (the
+        offline simulator), without building the measurement's records: the measured values."""
+        cmd_left = clamp_command(cmd_left, self._max_wheel_speed)
+        cmd_right = clamp_command(cmd_right, self._max_wheel_speed)
         dt = dt_ns / NS_PER_S
         yaw_start = self._yaw
         forward_integral = 0.0
@@ -348,14 +382,11 @@ class SkidSteerPlant:
             lateral_integral += lateral
             start = end
         self.time_ns += dt_ns
-        self._last = self._measure(
-            forward_integral / dt,
-            lateral_integral / dt,
-            (self._yaw - yaw_start) / dt,
-            (self._angle_left - angle_left_start) / dt,
-            (self._angle_right - angle_right_start) / dt,
-        )
-        return self._last
+        self._last = None
+        self._measured = self._measure(forward_integral / dt, lateral_integral / dt, (self._yaw - yaw_start) / dt,
+                                       (self._angle_left - angle_left_start) / dt,
+                                       (self._angle_right - angle_right_start) / dt)
+        return self._measured
 
     def _substep_boundaries(self, dt_ns: int) -> list[float]:
         """Times (s) of equal sub-steps no longer than ``max_substep``, on whole nanoseconds so
@@ -398,18 +429,10 @@ class SkidSteerPlant:
     def _slip_at(self, t: float, x: float, y: float, yaw: float, before: bool) -> tuple[float, float, float]:
         return field_slip(t, x, y, yaw, before, *self._slip_rows)
 
-    def _measure(self, forward: float, lateral: float, yaw_rate: float,
-                 encoder_left: float, encoder_right: float) -> PlantMeasurement:
-        noise = self._noise
-        x, y, yaw = self._x, self._y, self._yaw
-        if noise is not None:
-            x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right = with_noise(
-                (x, y, yaw, forward, lateral, yaw_rate, encoder_left, encoder_right), noise.stds,
-                self._rng.standard_normal(NOISE_DRAWS))
-        # SlipField.side_slip with the rows and half-dimensions looked up once.
-        true_slip = Slip(*field_slip(self.time_ns / NS_PER_S, self._x, self._y, self._yaw, False, *self._slip_rows))
-        return PlantMeasurement(
-            self.time_ns, Pose2D(float(x), float(y), float(yaw)), float(forward), float(lateral),
-            float(yaw_rate), float(encoder_left), float(encoder_right),
-            self._angle_left, self._angle_right, true_slip,
-        )
+    def _measure(self, forward: float, lateral: float, yaw_rate: float, encoder_left: float,
+                 encoder_right: float) -> MeasuredValues:
+        values = (self._x, self._y, self._yaw, forward, lateral, yaw_rate, encoder_left, encoder_right)
+        if self._noise is None:
+            return values
+        noisy = with_noise(values, self._noise.stds, self._rng.standard_normal(NOISE_DRAWS))
+        return tuple(float(value) for value in noisy)  # type: ignore[return-value]

@@ -9,7 +9,8 @@ Each control step k, at ``t_k = k * period`` (integer nanoseconds):
 3. the plant holds the command for one period, in sub-steps, and measures at ``t_{k+1}``.
 
 The ROS pipeline in lockstep performs exactly these calls in this order (the nodes call the
-same functions), which is why its trajectory equals this one.
+same objects' ``update`` and ``step``, which compute what their ``advance`` computes and add
+the records), which is why its trajectory equals this one.
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ from .kinematics import BodyTwist, Slip, WheelSpeeds
 from .metrics import FloatArray, Window
 from .observer import ObserverConfig, ObserverInput, ObserverStepError, SlidingModeSlipObserver
 from .physics_config import build_plant
-from .plant import PlantConfig, PlantMeasurement
+from .plant import MeasuredValues, PlantConfig, PlantMeasurement
 from .slip import SlipField
 from .timebase import NS_PER_S
-from .tracker import ControlDivergenceError, SlidingModeTracker, TrackerOutput, TrackingError
+from .tracker import ControlDivergenceError, SlidingModeTracker, TrackerValues, TrackingError
 from .trajectories import ReferenceSample, TrajectorySpec
 
 
@@ -81,18 +82,17 @@ commands (rad/s) and their twist after and before saturation; 1.0 where saturate
 the slip estimate and the true slip (``left, right, sigma``)."""
 
 
-def simulation_row(t: float, measurement: PlantMeasurement, true_pose: Pose2D, reference: ReferenceSample,
-                   out: TrackerOutput, estimate: Slip) -> tuple[float, ...]:
-    """One step's values in the order of :data:`COLUMNS`.
+def simulation_row(t: float, measured: MeasuredValues, truth: tuple[float, ...], reference: ReferenceSample,
+                   tracked: TrackerValues, estimate: tuple[float, float, float]) -> tuple[float, ...]:
+    """One step's values in the order of :data:`COLUMNS`: the plant's measured values and its
+    ``true_values()``, the reference, the tracker's :data:`~.tracker.TrackerValues` and the slip
+    estimate.
 
-    Each group of columns is unpacked from the named tuple that :data:`COLUMNS` takes its names
-    from, so only the order of the groups is written twice. Rows stay plain tuples: all-float
-    tuples are untracked by the garbage collector and a named tuple per step would cost the
-    simulator 7 % of its run time.
+    Rows stay plain tuples of floats: those are untracked by the garbage collector, and a named
+    tuple per step would cost the simulator 7 % of its run time.
     """
-    return (t, *measurement.pose, *true_pose, *reference, measurement.forward_speed, measurement.yaw_rate,
-            *out.error, *out.surfaces, *out.wheels, *out.twist, *out.demanded,
-            1.0 if out.limits.saturated else 0.0, *estimate, *measurement.true_slip)
+    x, y, yaw, forward, _lateral, yaw_rate, _left, _right = measured
+    return (t, x, y, yaw, *truth[:3], *reference, forward, yaw_rate, *tracked, *estimate, *truth[3:])
 
 
 @dataclass
@@ -128,7 +128,12 @@ def measured_input(measurement: PlantMeasurement) -> ObserverInput:
 
 
 def simulate(scenario: Scenario) -> SimulationResult:
-    """Run ``scenario`` and return its time series."""
+    """Run ``scenario`` and return its time series.
+
+    The loop calls the plant's, the observer's and the tracker's ``advance``: their ``step`` and
+    ``update``, which the nodes call, without building a record per call (that would double the
+    time of a run; docs/performance.md).
+    """
     trajectory = scenario.trajectory.build()
     plant = build_plant(scenario.plant, scenario.slip)
     observer = SlidingModeSlipObserver(scenario.observer)
@@ -143,24 +148,26 @@ def simulate(scenario: Scenario) -> SimulationResult:
     # collector, so the rows add no survivors that make its full collections more frequent (with
     # a batch's results alive in the process, those cost the simulator a tenth of its run time).
     values: list[float] = []
-    measurement = plant.measurement
+    measured = plant.measured
     for _ in range(scenario.steps):
-        t = measurement.stamp_ns / NS_PER_S
+        stamp_ns = plant.time_ns
+        t = stamp_ns / NS_PER_S
+        x, y, yaw, forward, _lateral, _yaw_rate, encoder_left, encoder_right = measured
         if feedforward is not None:
             reference, rates = trajectory.sample_with_rates(t)
         else:
             reference = trajectory.sample(t)
         try:
-            slip = observer.update(measured_input(measurement)).slip
+            slip = observer.advance(stamp_ns, x, y, yaw, forward, encoder_left, encoder_right)
             if feedforward is not None:
-                out = feedforward.update(measurement.pose, reference, slip, dt, rates)
+                tracked = feedforward.advance(x, y, yaw, reference, slip, dt, rates.domega)
             else:
-                out = tracker.update(measurement.pose, reference, slip, dt)
+                tracked = tracker.advance(x, y, yaw, reference, slip, dt)
         except (ControlDivergenceError, ObserverStepError) as exc:
             raise ControlDivergenceError(
                 f"{scenario.name}: the closed loop diverged at t={t:.3f} s ({exc}); at this control "
                 "rate these gains need saturated actuators") from exc
-        values.extend(simulation_row(t, measurement, plant.true_pose, reference, out, slip))
-        measurement = plant.step(out.wheels, period_ns)
+        values.extend(simulation_row(t, measured, plant.true_values(), reference, tracked, slip))
+        measured = plant.advance(tracked[5], tracked[6], period_ns)
     table = np.array(values, dtype=np.float64).reshape(-1, len(COLUMNS))
     return SimulationResult(scenario, {name: column.copy() for name, column in zip(COLUMNS, table.T, strict=True)})

@@ -54,10 +54,11 @@ from .kinematics import (
     SkidSteerGeometry,
     Slip,
     WheelSpeeds,
-    compensated_forward_kinematics,
-    inverse_kinematics,
+    believed_twist,
+    traction,
+    wheel_speeds_for,
 )
-from .limits import LimitReport, WheelCommandLimits, limit_wheel_command
+from .limits import LimitReport, WheelCommandLimits, limit_wheel_values
 from .reaching import ReachingLaw
 from .trajectories import ReferenceRates, ReferenceSample
 
@@ -229,11 +230,15 @@ class WheelMapping:
         if not (0.0 < self.min_traction <= 1.0):
             raise ValueError(f"min_traction must lie in (0, 1], got {self.min_traction!r}")
 
-    def slip_used(self, estimate: Slip | None) -> Slip:
+    def slip_used(self, estimate: SlipValues | None) -> SlipValues:
         """The slip the controller acts on: the estimate, or none without compensation."""
         if estimate is None or not self.slip_compensation:
             return NO_SLIP
         return estimate
+
+
+SlipValues = tuple[float, float, float]
+"""A slip estimate's ``(left, right, sigma)``, a :class:`~.kinematics.Slip` or a plain tuple."""
 
 
 class TrackerOutput(NamedTuple):
@@ -253,6 +258,30 @@ class TrackerOutput(NamedTuple):
     limits: LimitReport
 
 
+TrackerValues = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
+"""One control step's values as the trackers' ``advance`` returns them: the error ``x_e, y_e,
+theta_e``, the surfaces ``s4, s5`` (NaN for trackers without), the wheels ``left, right``, their
+twist ``v, omega``, the demanded twist ``v, omega`` and 1.0 where limited, else 0.0 (the
+fields of :class:`TrackerOutput`, in the order of the simulator's columns)."""
+
+
+def tracker_output(values: TrackerValues, slip: SlipValues, report: LimitReport) -> TrackerOutput:
+    """The record of a step's :data:`TrackerValues`, with the slip used and the limit report."""
+    x_e, y_e, theta_e, s4, s5, left, right, twist_v, twist_omega, v, omega, _saturated = values
+    return TrackerOutput(WheelSpeeds(left, right), BodyTwist(twist_v, twist_omega), BodyTwist(v, omega),
+                         TrackingError(x_e, y_e, theta_e), (s4, s5), Slip(*slip), report)
+
+
+def slip_aware_error(x: float, y: float, yaw: float, reference: ReferenceSample, slip: SlipValues,
+                     ) -> tuple[float, float, float, float]:
+    """The reference speed under sideslip (:func:`sideslip_reference`) and the error of Eq. 29
+    from there: ``(v_r', x_e, y_e, theta_e)``."""
+    sigma = slip[2]
+    ref_yaw, ref_v = (reference.yaw, reference.v) if sigma == 0.0 else sideslip_heading_speed(
+        reference.yaw, reference.v, sigma)
+    return (ref_v, *tracking_error_of(x, y, yaw, reference.x, reference.y, ref_yaw, sigma))
+
+
 def map_to_wheels(
     demanded: BodyTwist,
     slip: Slip,
@@ -267,16 +296,32 @@ def map_to_wheels(
         ControlDivergenceError: when the wheel speeds that realise ``demanded``, or the twist of
             the limited ones, overflow (a slip estimate far outside [-1, 1]).
     """
-    raw = inverse_kinematics(demanded, slip, mapping.geometry, mapping.min_traction)
-    if not (math.isfinite(raw.left) and math.isfinite(raw.right)):
-        raise ControlDivergenceError(f"the demanded twist {demanded} needs wheel speeds {raw}")
-    wheels, report = limit_wheel_command(raw, previous, mapping.limits, dt)
+    left, right, v, omega, report = wheel_command_values(demanded.v, demanded.omega, slip.left, slip.right, mapping,
+                                                         previous.left, previous.right, dt)
+    return WheelSpeeds(left, right), (BodyTwist(v, omega) if report.saturated else demanded), report
+
+
+def wheel_command_values(v: float, omega: float, slip_left: float, slip_right: float, mapping: WheelMapping,
+                         previous_left: float, previous_right: float,
+                         dt: float) -> tuple[float, float, float, float, LimitReport]:
+    """:func:`map_to_wheels` on values: the wheels, their twist and the limit report."""
+    geometry = mapping.geometry
+    r, b = geometry.wheel_radius, geometry.track_width
+    traction_left = traction(slip_left, mapping.min_traction)
+    traction_right = traction(slip_right, mapping.min_traction)
+    raw_left, raw_right = wheel_speeds_for(r, b, v, omega, traction_left, traction_right)
+    if not (math.isfinite(raw_left) and math.isfinite(raw_right)):
+        raise ControlDivergenceError(f"the demanded twist {BodyTwist(v, omega)} needs wheel speeds "
+                                     f"{WheelSpeeds(raw_left, raw_right)}")
+    left, right, report = limit_wheel_values(raw_left, raw_right, previous_left, previous_right, mapping.limits, dt)
     if not report.saturated:
-        return wheels, demanded, report
-    twist = compensated_forward_kinematics(wheels, slip, mapping.geometry, mapping.min_traction)
-    if not (math.isfinite(twist.v) and math.isfinite(twist.omega)):
-        raise ControlDivergenceError(f"the limited wheel speeds {wheels} give the twist {twist} under slip {slip}")
-    return wheels, twist, report
+        return left, right, v, omega, report
+    twist_v, twist_omega = believed_twist(r, b, left, right, traction_left, traction_right)
+    if not (math.isfinite(twist_v) and math.isfinite(twist_omega)):
+        raise ControlDivergenceError(f"the limited wheel speeds {WheelSpeeds(left, right)} give the twist "
+                                     f"{BodyTwist(twist_v, twist_omega)} under slip s_L={slip_left!r}, "
+                                     f"s_R={slip_right!r}")
+    return left, right, twist_v, twist_omega, report
 
 
 STOPPED = WheelSpeeds(0.0, 0.0)
@@ -296,46 +341,65 @@ class CommandHistory:
     """
 
     def __init__(self) -> None:
-        self._previous = STOPPED
+        self._previous_left = 0.0
+        self._previous_right = 0.0
         self._started = False
+        self._report = STARTING
 
     @property
     def previous(self) -> WheelSpeeds:
-        return self._previous
+        return WheelSpeeds(self._previous_left, self._previous_right)
 
     @property
     def started(self) -> bool:
         """False until the first update after construction or :meth:`restart`."""
         return self._started
 
+    @property
+    def last_report(self) -> LimitReport:
+        """The limit report of the last command."""
+        return self._report
+
     def restart(self) -> None:
         """After a stop: the next update commands zero and the limit ramps up from there."""
-        self._previous = STOPPED
+        self._previous_left = self._previous_right = 0.0
         self._started = False
 
     def continue_from(self, previous: WheelSpeeds) -> None:
         """Continue as if ``previous`` had just been commanded (a tracker rebuilt with new
         parameters mid-run, or a test of one step of the law)."""
-        self._previous = previous
+        self._previous_left, self._previous_right = previous
         self._started = True
 
     def command(self, demanded: BodyTwist, slip: Slip, mapping: WheelMapping,
                 dt: float) -> tuple[WheelSpeeds, BodyTwist, LimitReport]:
         """The limited wheel command for ``demanded`` (see :func:`map_to_wheels`), remembered."""
+        left, right, v, omega, report = self.command_values(demanded.v, demanded.omega, slip.left, slip.right,
+                                                            mapping, dt)
+        return WheelSpeeds(left, right), (BodyTwist(v, omega) if report.saturated else demanded), report
+
+    def command_values(self, v: float, omega: float, slip_left: float, slip_right: float, mapping: WheelMapping,
+                       dt: float) -> tuple[float, float, float, float, LimitReport]:
+        """:meth:`command` on values (see :func:`wheel_command_values`); the report is also
+        :attr:`last_report`."""
         if not self._started:
             self._started = True
-            self._previous = STOPPED
-            return STOPPED, BodyTwist(0.0, 0.0), STARTING
-        wheels, twist, report = map_to_wheels(demanded, slip, mapping, self._previous, dt)
-        self._previous = wheels
-        return wheels, twist, report
+            self._previous_left = self._previous_right = 0.0
+            self._report = STARTING
+            return 0.0, 0.0, 0.0, 0.0, STARTING
+        left, right, twist_v, twist_omega, report = wheel_command_values(
+            v, omega, slip_left, slip_right, mapping, self._previous_left, self._previous_right, dt)
+        self._previous_left, self._previous_right = left, right
+        self._report = report
+        return left, right, twist_v, twist_omega, report
 
     def ramp_down(self, limits: WheelCommandLimits, dt: float) -> WheelSpeeds:
         """One step of ``dt`` seconds towards zero within the acceleration limit (a disable,
         which must not brake harder than the base may), remembered."""
         if self._started:
-            self._previous, _ = limit_wheel_command(STOPPED, self._previous, limits, dt)
-        return self._previous
+            self._previous_left, self._previous_right, _ = limit_wheel_values(
+                0.0, 0.0, self._previous_left, self._previous_right, limits, dt)
+        return self.previous
 
 
 class SlidingModeTracker(CommandHistory):
@@ -356,14 +420,28 @@ class SlidingModeTracker(CommandHistory):
         Raises:
             ControlDivergenceError: when the law's twist or its wheel speeds are not finite.
         """
+        values = self.advance(pose.x, pose.y, pose.yaw, reference, estimate, dt,
+                              None if rates is None else rates.domega)
+        return tracker_output(values, self.mapping.slip_used(estimate), self._report)
+
+    def advance(self, x: float, y: float, yaw: float, reference: ReferenceSample, estimate: SlipValues | None,
+                dt: float, domega_r: float | None = None) -> TrackerValues:
+        """:meth:`update` for a caller that reads values (the offline simulator), with the same
+        checks: the :data:`TrackerValues`; the limit report is :attr:`last_report`."""
         slip = self.mapping.slip_used(estimate)
-        reference = sideslip_reference(reference, slip.sigma)
-        error = tracking_error(pose, reference, slip.sigma)
+        ref_v, x_e, y_e, theta_e = slip_aware_error(x, y, yaw, reference, slip)
+        sigma = slip[2]
+        gains = self.gains
         try:
-            demanded, s4, s5 = sliding_mode_twist(error, reference, slip.sigma, self.gains, dt, rates)
+            v, omega, s4, s5 = sliding_mode_law(
+                x_e, y_e, theta_e, ref_v, reference.omega, sigma, gains.heading_law, gains.position_law, gains.n1,
+                gains.n2, gains.lateral_gain, gains.reaching_step_limit / dt if dt > 0.0 else 0.0, domega_r)
         except OverflowError as exc:
-            raise ControlDivergenceError(f"control law overflowed at tracking error {error}") from exc
-        if not (math.isfinite(demanded.v) and math.isfinite(demanded.omega)):
-            raise ControlDivergenceError(f"control law gave {demanded} at tracking error {error}")
-        wheels, twist, report = self.command(demanded, slip, self.mapping, dt)
-        return TrackerOutput(wheels, twist, demanded, error, (s4, s5), slip, report)
+            raise ControlDivergenceError(
+                f"control law overflowed at tracking error {TrackingError(x_e, y_e, theta_e)}") from exc
+        if not (math.isfinite(v) and math.isfinite(omega)):
+            raise ControlDivergenceError(
+                f"control law gave {BodyTwist(v, omega)} at tracking error {TrackingError(x_e, y_e, theta_e)}")
+        left, right, twist_v, twist_omega, report = self.command_values(v, omega, slip[0], slip[1], self.mapping, dt)
+        return (x_e, y_e, theta_e, s4, s5, left, right, twist_v, twist_omega, v, omega,
+                1.0 if report.saturated else 0.0)
