@@ -41,6 +41,7 @@ from typing import Any
 from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D
 from .kinematics import Slip
+from .limits import UNLIMITED
 from .tracker import (
     CommandHistory,
     SlipValues,
@@ -206,4 +207,4 @@ class FuzzyPidTracker(CommandHistory):
                                  lambda e: self._longitudinal.update(e, step), lambda e: self._heading.update(e, step))
         left, right, twist_v, twist_omega, report = self.command_values(v, omega, slip[0], slip[1], self.mapping, dt)
         return (x_e, y_e, theta_e, math.nan, math.nan, left, right, twist_v, twist_omega, v, omega,
-                1.0 if report.saturated else 0.0)
+                0.0 if report is UNLIMITED else 1.0)

@@ -58,7 +58,7 @@ from .kinematics import (
     traction,
     wheel_speeds_for,
 )
-from .limits import LimitReport, WheelCommandLimits, limit_wheel_values
+from .limits import UNLIMITED, LimitReport, WheelCommandLimits, limit_wheel_values
 from .reaching import ReachingLaw
 from .trajectories import ReferenceRates, ReferenceSample
 
@@ -314,7 +314,7 @@ def wheel_command_values(v: float, omega: float, slip_left: float, slip_right: f
         raise ControlDivergenceError(f"the demanded twist {BodyTwist(v, omega)} needs wheel speeds "
                                      f"{WheelSpeeds(raw_left, raw_right)}")
     left, right, report = limit_wheel_values(raw_left, raw_right, previous_left, previous_right, mapping.limits, dt)
-    if not report.saturated:
+    if report is UNLIMITED:
         return left, right, v, omega, report
     twist_v, twist_omega = believed_twist(r, b, left, right, traction_left, traction_right)
     if not (math.isfinite(twist_v) and math.isfinite(twist_omega)):
@@ -444,4 +444,4 @@ class SlidingModeTracker(CommandHistory):
                 f"control law gave {BodyTwist(v, omega)} at tracking error {TrackingError(x_e, y_e, theta_e)}")
         left, right, twist_v, twist_omega, report = self.command_values(v, omega, slip[0], slip[1], self.mapping, dt)
         return (x_e, y_e, theta_e, s4, s5, left, right, twist_v, twist_omega, v, omega,
-                1.0 if report.saturated else 0.0)
+                0.0 if report is UNLIMITED else 1.0)
