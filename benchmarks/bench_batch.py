@@ -14,8 +14,10 @@ Run: ``.venv/bin/python benchmarks/bench_batch.py [--quick]`` (or ``make bench``
    metrics, against 1,000: bounded by the chunk, not by the number of runs.
 
 Times are CPU seconds of this process (``time.process_time``), so that the other processes of
-a shared machine do not enter the ratios; numpy runs single-threaded here. ``--quick`` shrinks
-every count by ten (a smoke run, not the figures).
+a shared machine do not enter the ratios; numpy runs single-threaded here. The two sides of a
+ratio run alternately, and the ratio is the median of the pairs' (see :func:`paired`): the
+machine's speed drifts by tens of percent over the minutes a benchmark takes. ``--quick``
+shrinks every count by ten (a smoke run, not the figures).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import statistics
 import time
 import tracemalloc
 
@@ -56,13 +59,29 @@ def varied(base: Scenario, count: int, seed: int = 1) -> list[Scenario]:
     return runs
 
 
-def best_time(action, repeats: int = 3) -> float:
-    best = math.inf
+def cpu_time(action) -> float:
+    start = time.process_time()
+    action()
+    return time.process_time() - start
+
+
+def paired(numerator, denominator, repeats: int) -> tuple[float, float, list[float]]:
+    """Times ``numerator`` and ``denominator`` alternately ``repeats`` times: the best time of
+    each and the ratio numerator / denominator of every pair. A shared machine's speed drifts
+    over minutes; the two halves of a pair see the same machine, so the pairs' ratios vary less
+    than the ratio of two separate bests."""
+    tops, bottoms = [], []
     for _ in range(repeats):
-        start = time.process_time()
-        action()
-        best = min(best, time.process_time() - start)
-    return best
+        tops.append(cpu_time(numerator))
+        bottoms.append(cpu_time(denominator))
+    return min(tops), min(bottoms), [top / bottom for top, bottom in zip(tops, bottoms, strict=True)]
+
+
+def ratio_text(ratios: list[float], scale: float = 1.0) -> str:
+    """The median of the pairs' ratios and their range."""
+    values = sorted(r * scale for r in ratios)
+    digits = 0 if values[0] >= 10.0 else 1
+    return f"{statistics.median(values):.{digits}f} ({values[0]:.{digits}f}-{values[-1]:.{digits}f})"
 
 
 def evaluated(scenario: Scenario) -> None:
@@ -275,37 +294,35 @@ def main() -> None:
     base = load_scenario("paper_circle")
     batch = varied(base, BATCH_RUNS // scale)
 
-    # 1. Batch against scalar, per run.
-    scalar = best_time(lambda: simulate(base))
-    scalar_evaluated = best_time(lambda: evaluated(base))
-    # Best of two each: the first pass over a chunk's memory pays the page faults.
-    bare = best_time(lambda: simulate_batch(batch, evaluate=False), 2) / len(batch)
+    # 1. Batch against scalar, per run; each batch in a pair follows a scalar run.
+    n = len(batch)
+    scalar, bare, bare_ratios = paired(lambda: simulate(base), lambda: simulate_batch(batch, evaluate=False), 3)
     runs: list[BatchRun] = []
-    with_metrics = best_time(lambda: runs.__setitem__(slice(None), simulate_batch(batch)), 2) / len(batch)
+    scalar_evaluated, with_metrics, metric_ratios = paired(
+        lambda: evaluated(base), lambda: runs.__setitem__(slice(None), simulate_batch(batch)), 3)
     diverged = sum(run.diverged for run in runs)
-    print(f"## Batch: {len(batch)} runs of {base.name}, {base.duration_ns / 1e9:g} s at "
+    print(f"## Batch: {n} runs of {base.name}, {base.duration_ns / 1e9:g} s at "
           f"{1e9 / base.control_period_ns:g} Hz, {base.plant.max_substep * 1e3:g} ms plant sub-steps "
           f"({diverged} diverged)\n")
-    print("| | CPU s per run | scalar / batch |")
+    print("| | best CPU s per run | scalar / batch per run: median of 3 pairs (range) |")
     print("|---|---|---|")
     print(f"| scalar simulate | {scalar:.3f} | |")
     print(f"| scalar simulate + evaluate_run | {scalar_evaluated:.3f} | |")
-    print(f"| batch, simulation only (evaluate=False) | {bare:.4f} | {scalar / bare:.0f} |")
-    print(f"| batch, with every run's metrics | {with_metrics:.4f} | {scalar_evaluated / with_metrics:.0f} |")
+    print(f"| batch, simulation only (evaluate=False) | {bare / n:.4f} | {ratio_text(bare_ratios, n)} |")
+    print(f"| batch, with every run's metrics | {with_metrics / n:.4f} | {ratio_text(metric_ratios, n)} |")
 
     # 2. Scalar against the minimal loop, 40 s at 1 kHz.
     fast = dataclasses.replace(base, control_period_ns=1_000_000)
     reference = simulate(fast)
     rows = np.array(minimal_loop(fast))
     deviation = max(float(np.max(np.abs(rows[:, i] - reference[name]))) for i, name in ((1, "x"), (2, "y"), (3, "yaw")))
-    loop = best_time(lambda: minimal_loop(fast))
-    simulator = best_time(lambda: simulate(fast))
+    simulator, loop, loop_ratios = paired(lambda: simulate(fast), lambda: minimal_loop(fast), 5)
     print(f"\n## Scalar simulator against a minimal loop: {fast.name}, {fast.duration_ns / 1e9:g} s at 1 kHz "
           f"({fast.steps} steps; the loop's pose differs from the simulator's by at most {deviation:.1e})\n")
-    print("| | CPU s | x minimal loop |")
+    print("| | best CPU s | x minimal loop: median of 5 pairs (range) |")
     print("|---|---|---|")
     print(f"| minimal loop | {loop:.3f} | 1 |")
-    print(f"| scalar simulate | {simulator:.3f} | {simulator / loop:.1f} |")
+    print(f"| scalar simulate | {simulator:.3f} | {ratio_text(loop_ratios)} |")
 
     # 3. Memory: streamed metrics only, the peak for many runs against that for fewer.
     few, many = varied(base, MEMORY_RUNS // 10 // scale, 2), varied(base, MEMORY_RUNS // scale, 3)
