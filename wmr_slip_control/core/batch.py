@@ -177,6 +177,22 @@ def _sum_from(start: Any, increments: FloatArray) -> Any:
     return total
 
 
+def _cos_sin_reusing(angles: FloatArray, known: FloatArray, known_cos: FloatArray,
+                     known_sin: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``np.cos`` and ``np.sin`` of ``angles``, taken from those of ``known`` (same shape) where
+    the angles are equal and computed elsewhere: the same values, fewer evaluations."""
+    same = angles == known
+    if same.all():
+        return known_cos, known_sin
+    if not same.any():
+        return np.cos(angles), np.sin(angles)
+    other = ~same
+    cos, sin = known_cos.copy(), known_sin.copy()
+    cos[other] = np.cos(angles[other])
+    sin[other] = np.sin(angles[other])
+    return cos, sin
+
+
 def _stack(objects: Sequence[Any]) -> Any:
     """The field values of equal-typed dataclasses as arrays (one element per object), nested
     dataclasses as namespaces of their own: what the equation functions read as a config."""
@@ -283,6 +299,8 @@ class _Chunk:
         # The observer measures its step from the stamps, as SlidingModeSlipObserver.update does.
         self.observer_dt = self.period_ns * 1e-9
         self.last_yaw: Any = None
+        # The heading at the end of the last step with its cosine and sine (see _time_substeps).
+        self._end_heading: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.estimates: Any = None
         self.filtered: Any = None
         self.held: Any = None
@@ -433,11 +451,24 @@ class _Chunk:
 
         yaws = _running_sums(self.yaw, masked(rk4_increment(h, k1, k2, k2, k4)))
         yaw = yaws[:-1]
-        stage_yaws = (yaw, yaw + half * k1, yaw + half * k2, yaw + h * k2)
+        # The stages' sines and cosines are a third of a batch's time. Where a run's wheels hold
+        # their speed, the third stage's heading equals the second's and the fourth's the next
+        # sub-step's start, to the last bit; those values are reused, not computed again.
+        previous = self._end_heading
+        if previous is not None and np.array_equal(previous[0], yaws[0]):
+            start_cos, start_sin = previous[1], previous[2]
+        else:
+            start_cos, start_sin = np.cos(yaws[0]), np.sin(yaws[0])
+        end_cos, end_sin = np.cos(yaws[1:]), np.sin(yaws[1:])
+        self._end_heading = (yaws[-1], end_cos[-1], end_sin[-1])
+        second = yaw + half * k1
+        second_cos, second_sin = np.cos(second), np.sin(second)
+        first = (np.concatenate([start_cos[None], end_cos[:-1]]), np.concatenate([start_sin[None], end_sin[:-1]]))
+        third = _cos_sin_reusing(yaw + half * k2, second, second_cos, second_sin)
+        stage_trig = (first, (second_cos, second_sin), third, _cos_sin_reusing(yaw + h * k2, yaws[1:], end_cos, end_sin))
         sigmas = (slips[0][2], slips[1][2], slips[1][2], slips[2][2])
         forwards = (f1, f2, f2, f4)
-        rates = [slip_velocity(f, sigma, np.cos(angle), np.sin(angle), ARRAY)
-                 for f, sigma, angle in zip(forwards, sigmas, stage_yaws)]
+        rates = [slip_velocity(f, sigma, c, s, ARRAY) for f, sigma, (c, s) in zip(forwards, sigmas, stage_trig)]
         self.x = _sum_from(self.x, masked(rk4_increment(h, *(rate[0] for rate in rates))))
         self.y = _sum_from(self.y, masked(rk4_increment(h, *(rate[1] for rate in rates))))
         self.yaw = yaws[-1]
