@@ -38,6 +38,7 @@ element-wise). Memory is bounded by ``chunk_size`` runs at a time: about
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from collections import defaultdict
@@ -284,6 +285,7 @@ class _Chunk:
         self.references = _References([s.trajectory for s in scenarios], self.feedforward)
         self._slip_rows([s.slip for s in scenarios])
         self._events = self._event_table([s.slip.schedule.event_times() for s in scenarios])
+        self._event_times = sorted({float(e) for e in self._events.ravel() if math.isfinite(e)})
         initial = self.plant.initial_pose
         self.x: Any = initial.x.copy()
         self.y: Any = initial.y.copy()
@@ -361,9 +363,12 @@ class _Chunk:
         at the end for the runs with fewer."""
         count, dt_ns = self.substeps, self.period_ns
         grid = np.array([(time_ns + dt_ns * k // count) / NS_PER_S for k in range(count + 1)])[:, None]
-        events = self._events
-        if events.shape[1] == 0:
+        # Most steps hold no run's event: one look-up in the sorted union of them says so.
+        times = self._event_times
+        k = bisect.bisect_right(times, float(grid[0, 0]))
+        if k == len(times) or times[k] >= float(grid[-1, 0]):
             return grid
+        events = self._events
         inside = (events > grid[0]) & (events < grid[-1]) & ~np.isin(events, grid)
         if not inside.any():
             return grid
