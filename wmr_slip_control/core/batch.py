@@ -470,7 +470,8 @@ class _Chunk:
         second_cos, second_sin = np.cos(second), np.sin(second)
         first = (np.concatenate([start_cos[None], end_cos[:-1]]), np.concatenate([start_sin[None], end_sin[:-1]]))
         third = _cos_sin_reusing(yaw + half * k2, second, second_cos, second_sin)
-        stage_trig = (first, (second_cos, second_sin), third, _cos_sin_reusing(yaw + h * k2, yaws[1:], end_cos, end_sin))
+        fourth = _cos_sin_reusing(yaw + h * k2, yaws[1:], end_cos, end_sin)
+        stage_trig = (first, (second_cos, second_sin), third, fourth)
         sigmas = (slips[0][2], slips[1][2], slips[1][2], slips[2][2])
         forwards = (f1, f2, f2, f4)
         rates = [slip_velocity(f, sigma, c, s, ARRAY) for f, sigma, (c, s) in zip(forwards, sigmas, stage_trig)]
