@@ -194,6 +194,12 @@ def _cos_sin_reusing(angles: FloatArray, known: FloatArray, known_cos: FloatArra
     return cos, sin
 
 
+def _uniform(values: FloatArray) -> FloatArray | float:
+    """``values`` as one float when all are equal, else as they are."""
+    first = float(values[0])
+    return first if bool(np.all(values == first)) else values
+
+
 def _stack(objects: Sequence[Any]) -> Any:
     """The field values of equal-typed dataclasses as arrays (one element per object), nested
     dataclasses as namespaces of their own: what the equation functions read as a config."""
@@ -286,6 +292,10 @@ class _Chunk:
         self._slip_rows([s.slip for s in scenarios])
         self._events = self._event_table([s.slip.schedule.event_times() for s in scenarios])
         self._event_times = sorted({float(e) for e in self._events.ravel() if math.isfinite(e)})
+        # The motors' lag and acceleration cap, as floats where every run has the same: wheel_motion's
+        # tests of them are then a float's, once per call rather than per element (the same values).
+        self._motor = tuple(_uniform(values) for values in (self.plant.limits.motor_time_constant,
+                                                               self.plant.limits.max_wheel_accel))
         initial = self.plant.initial_pose
         self.x: Any = initial.x.copy()
         self.y: Any = initial.y.copy()
@@ -380,8 +390,7 @@ class _Chunk:
         """Each side's wheel_motion over every piece (arrays (2, pieces, n)), piece after piece
         while any wheel still moves; once every wheel holds its command without lag, the
         remaining pieces (which then all start from the same speed) in one call."""
-        limits = self.plant.limits
-        lag, accel = limits.motor_time_constant, limits.max_wheel_accel
+        lag, accel = self._motor
         speeds = self.wheel_speed
         pieces = h.shape[0]
         outputs = tuple(np.empty((2, pieces, self.n)) for _ in range(4))
