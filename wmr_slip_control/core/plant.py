@@ -256,12 +256,14 @@ SlipAt = Callable[[Real, Real, Real, Real, bool], tuple[Real, Real, Real]]
 
 def rk4_substep(x: Real, y: Real, yaw: Real, t: Real, t_end: Real, left: tuple[Real, Real, Real],
                 right: tuple[Real, Real, Real], r: Real, b: Real, slip_at: SlipAt, constant: bool,
-                spatial: bool, xp: Math = SCALAR) -> tuple[Real, Real, Real, Real, Real]:
+                spatial: bool, xp: Math = SCALAR,
+                start_slip: tuple[Real, Real, Real] | None = None) -> tuple[Real, Real, Real, Real, Real]:
     """One RK4 sub-step of the pose from ``t`` to ``t_end`` (s) with each side's wheel speeds at
     the start, the mid-point and the end (``left``, ``right``); returns the new pose and the
     integrals of the forward and lateral body speed. The slip is evaluated at each stage's pose
     (``spatial``) or once per stage time, and only once when ``constant`` over the sub-step; the
-    last stage takes the slip just before ``t_end``, exactly at it.
+    last stage takes the slip just before ``t_end``, exactly at it. ``start_slip``, when given,
+    is ``slip_at(t, x, y, yaw, False)``, already known to the caller.
 
     Each stage's rates are Eq. 5 (:func:`~.kinematics.wheel_twist`) and Eq. 12
     (:func:`~.kinematics.slip_velocity`); stages 2 and 3 see the same wheels, and without a
@@ -269,7 +271,7 @@ def rk4_substep(x: Real, y: Real, yaw: Real, t: Real, t_end: Real, left: tuple[R
     """
     h = t_end - t
     half = 0.5 * h
-    slip = slip_at(t, x, y, yaw, False)
+    slip = slip_at(t, x, y, yaw, False) if start_slip is None else start_slip
     forward1, yaw_rate1 = wheel_twist(r, b, left[0], right[0], slip[0], slip[1])
     sigma1 = slip[2]
     dx1, dy1 = slip_velocity(forward1, sigma1, xp.cos(yaw), xp.sin(yaw), xp)
@@ -326,6 +328,7 @@ class SkidSteerPlant:
         self._speed_right = 0.0
         self._angle_left = 0.0
         self._angle_right = 0.0
+        self._known_slip: tuple[int, tuple[float, float, float]] | None = None
         self._measured = self._measure(0.0, 0.0, 0.0, 0.0, 0.0)
         self._last: PlantMeasurement | None = None
 
@@ -351,8 +354,16 @@ class SkidSteerPlant:
 
     def true_values(self) -> tuple[float, float, float, float, float, float]:
         """The noise-free pose and the true slip now, ``(x, y, yaw, left, right, sigma)``, for evaluation."""
-        x, y, yaw = self._x, self._y, self._yaw
-        return (x, y, yaw, *field_slip(self.time_ns / NS_PER_S, x, y, yaw, False, *self._slip_rows))
+        return (self._x, self._y, self._yaw, *self._slip_now())
+
+    def _slip_now(self) -> tuple[float, float, float]:
+        """The slip at the current time and pose, computed once per time: the first sub-step of
+        the next step starts from it."""
+        known = self._known_slip
+        if known is None or known[0] != self.time_ns:
+            known = self._known_slip = (self.time_ns, field_slip(self.time_ns / NS_PER_S, self._x, self._y, self._yaw,
+                                                                 False, *self._slip_rows))
+        return known[1]
 
     def step(self, command: WheelSpeeds, dt_ns: int) -> PlantMeasurement:
         """Hold ``command`` (rad/s per side) for ``dt_ns`` nanoseconds and measure.
@@ -376,11 +387,14 @@ class SkidSteerPlant:
         angle_right_start = self._angle_right
         boundaries = self._substep_boundaries(dt_ns)
         start = boundaries[0]
+        known = self._known_slip
+        start_slip = known[1] if known is not None and known[0] == self.time_ns else None
         for end in boundaries[1:]:
-            forward, lateral = self._substep(start, end, cmd_left, cmd_right)
+            forward, lateral = self._substep(start, end, cmd_left, cmd_right, start_slip)
             forward_integral += forward
             lateral_integral += lateral
             start = end
+            start_slip = None
         self.time_ns += dt_ns
         self._last = None
         self._measured = self._measure(forward_integral / dt, lateral_integral / dt, (self._yaw - yaw_start) / dt,
@@ -409,9 +423,10 @@ class SkidSteerPlant:
         inside = [e for e in events[k:bisect.bisect_left(events, last)] if e not in boundaries]
         return sorted(boundaries + inside)
 
-    def _substep(self, t: float, t_end: float, cmd_left: float, cmd_right: float) -> tuple[float, float]:
-        """Advance from ``t`` to ``t_end`` (s); returns the integrals of the forward and lateral
-        body speed."""
+    def _substep(self, t: float, t_end: float, cmd_left: float, cmd_right: float,
+                 start_slip: tuple[float, float, float] | None) -> tuple[float, float]:
+        """Advance from ``t`` to ``t_end`` (s), from the slip at ``t`` when known; returns the
+        integrals of the forward and lateral body speed."""
         h = t_end - t
         lag, accel = self._lag, self._accel
         start_left, mid_left, self._speed_left, travel_left = wheel_motion(self._speed_left, cmd_left, lag, accel, h)
@@ -421,7 +436,7 @@ class SkidSteerPlant:
         self._x, self._y, self._yaw, forward, lateral = rk4_substep(
             self._x, self._y, self._yaw, t, t_end, (start_left, mid_left, self._speed_left),
             (start_right, mid_right, self._speed_right), self._wheel_radius, self._track_width, self._slip_at,
-            self.slip_field.constant_after(t), self._spatial_slip)
+            self.slip_field.constant_after(t), self._spatial_slip, start_slip=start_slip)
         self._angle_left += travel_left
         self._angle_right += travel_right
         return forward, lateral
