@@ -355,11 +355,6 @@ class CommandHistory:
         """False until the first update after construction or :meth:`restart`."""
         return self._started
 
-    @property
-    def last_report(self) -> LimitReport:
-        """The limit report of the last command."""
-        return self._report
-
     def restart(self) -> None:
         """After a stop: the next update commands zero and the limit ramps up from there."""
         self._previous_left = self._previous_right = 0.0
@@ -380,8 +375,8 @@ class CommandHistory:
 
     def command_values(self, v: float, omega: float, slip_left: float, slip_right: float, mapping: WheelMapping,
                        dt: float) -> tuple[float, float, float, float, LimitReport]:
-        """:meth:`command` on values (see :func:`wheel_command_values`); the report is also
-        :attr:`last_report`."""
+        """:meth:`command` on values (see :func:`wheel_command_values`); the report is kept for
+        the record that ``update`` builds."""
         if not self._started:
             self._started = True
             self._previous_left = self._previous_right = 0.0
@@ -427,7 +422,7 @@ class SlidingModeTracker(CommandHistory):
     def advance(self, x: float, y: float, yaw: float, reference: ReferenceSample, estimate: SlipValues | None,
                 dt: float, domega_r: float | None = None) -> TrackerValues:
         """:meth:`update` for a caller that reads values (the offline simulator), with the same
-        checks: the :data:`TrackerValues`; the limit report is :attr:`last_report`."""
+        checks: the :data:`TrackerValues`."""
         slip = self.mapping.slip_used(estimate)
         ref_v, x_e, y_e, theta_e = slip_aware_error(x, y, yaw, reference, slip)
         sigma = slip[2]
