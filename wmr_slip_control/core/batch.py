@@ -31,9 +31,10 @@ patches the sub-steps go one by one.
 A run that diverges (a non-finite or overflowing value where the scalar path raises
 :class:`~.tracker.ControlDivergenceError`, or an unusable trajectory) is flagged with the time
 and the reason and gets no metrics; the other runs are unaffected (their arithmetic is
-element-wise). Memory is bounded by ``chunk_size`` runs at a time: about
-``chunk_size * steps * 8 B`` per recorded column, 16 columns for the metrics (all of
-:data:`~.simulator.COLUMNS` with ``keep_series``).
+element-wise). The first call sets the C heap's trimming for the process (:mod:`.heap`): without
+it the first batch of a process loses nearly half its time to page faults. Memory is bounded by
+``chunk_size`` runs at a time: about ``chunk_size * steps * 8 B`` per recorded column, 16
+columns for the metrics (all of :data:`~.simulator.COLUMNS` with ``keep_series``).
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ import numpy as np
 from .arraymath import ARRAY
 from .evaluation import evaluate_run, run_windows
 from .fuzzy_pid import fuzzy_pid_law, pid_step
+from .heap import retain_freed_heap
 from .kinematics import believed_twist, slip_velocity, traction, wheel_speeds_for, wheel_twist
 from .limits import wheel_command_limited
 from .metrics import FloatArray
@@ -132,6 +134,7 @@ def iterate_batch(scenarios: Sequence[Scenario], keep_series: bool = False,
     so that a caller that keeps only the metrics holds one chunk's series at a time."""
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
+    retain_freed_heap()
     groups: dict[tuple[Any, ...], list[int]] = defaultdict(list)
     for index, scenario in enumerate(scenarios):
         if type(scenario.plant) is not PlantConfig:
