@@ -31,8 +31,9 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before, retain_freed_
 
 def first_batch(seconds: float, **env: str) -> tuple[int, str]:
     """Page faults of a fresh process's first batch of 1,000 runs, and whether the setting applied."""
+    inherited = {name: value for name, value in os.environ.items() if name != "MALLOC_TRIM_THRESHOLD_"}
     done = subprocess.run([sys.executable, "-c", FIRST_BATCH, str(seconds)], capture_output=True, text=True,
-                          env={**os.environ, **env}, timeout=600, check=True)
+                          env={**inherited, **env}, timeout=600, check=True)
     faults, applied = done.stdout.split()
     return int(faults), applied
 
