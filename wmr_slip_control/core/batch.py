@@ -32,7 +32,7 @@ A run that diverges (a non-finite or overflowing value where the scalar path rai
 :class:`~.tracker.ControlDivergenceError`, or an unusable trajectory) is flagged with the time
 and the reason and gets no metrics; the other runs are unaffected (their arithmetic is
 element-wise). The first call sets the C heap's trimming for the process (:mod:`.heap`): without
-it the first batch of a process loses nearly half its time to page faults. Memory is bounded by
+it the first batch of a process takes nearly twice as long, faulting pages in. Memory is bounded by
 ``chunk_size`` runs at a time: about ``chunk_size * steps * 8 B`` per recorded column, 16
 columns for the metrics (all of :data:`~.simulator.COLUMNS` with ``keep_series``).
 """
