@@ -331,10 +331,10 @@ class _Chunk:
         self.noise_used = NOISE_BLOCK
         if first.controller.kind == "sliding_mode":
             gains = [s.controller.sliding_mode_gains for s in scenarios]
-            self.gains = SimpleNamespace(**{k: np.array([getattr(g, k) for g in gains])
-                                            for k in ("n1", "n2", "lateral_gain", "reaching_step_limit")})
-            self.laws = [self._law([getattr(s.controller.sliding_mode_gains, name) for s in scenarios])
-                         for name in ("heading_law", "position_law")]
+            self.gains = SimpleNamespace(
+                **{k: np.array([getattr(g, k) for g in gains]) for k in ("n1", "n2", "lateral_gain",
+                                                                          "reaching_step_limit")},
+                **{name: self._law([getattr(g, name) for g in gains]) for name in ("heading_law", "position_law")})
         else:
             self.fuzzy = _stack([s.controller.fuzzy for s in scenarios])
 
@@ -565,10 +565,7 @@ class _Chunk:
         x, y, yaw = self.measured[:3]
         ex, ey, eyaw = tracking_error_of(x, y, yaw, ref_x, ref_y, yaw_r, slip[2], ARRAY)
         if self.controller.kind == "sliding_mode":
-            g = self.gains
-            v, omega, s4, s5 = sliding_mode_law(ex, ey, eyaw, v_r, ref_omega, slip[2], self.laws[0], self.laws[1],
-                                                g.n1, g.n2, g.lateral_gain,
-                                                g.reaching_step_limit / dt if dt > 0.0 else 0.0, domega, ARRAY)
+            v, omega, s4, s5 = sliding_mode_law(ex, ey, eyaw, v_r, ref_omega, slip[2], self.gains, dt, domega, ARRAY)
             self._diverge(~(np.isfinite(v) & np.isfinite(omega)), "control law not finite")
         else:
             step = dt if k > 0 else 0.0

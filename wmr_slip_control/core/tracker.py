@@ -41,9 +41,8 @@ from v, which makes ``ds5/dt = -R2(s5)`` exact on ``s4 = 0``; dv_r/dt enters now
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D, wrap_angle
@@ -184,27 +183,26 @@ def sliding_mode_twist(
     ``ds5/dt = -R2(s5)`` exact on ``s4 = 0`` when omega_r varies; ``rates.dv`` is not used,
     since dv_r/dt appears in neither surface's derivative.
     """
-    v, omega, s4, s5 = sliding_mode_law(
-        error.x, error.y, error.yaw, reference.v, reference.omega, sigma, gains.heading_law, gains.position_law,
-        gains.n1, gains.n2, gains.lateral_gain, gains.reaching_step_limit / dt if dt > 0.0 else 0.0,
-        None if rates is None else rates.domega)
+    v, omega, s4, s5 = sliding_mode_law(error.x, error.y, error.yaw, reference.v, reference.omega, sigma, gains, dt,
+                                        None if rates is None else rates.domega)
     return BodyTwist(v, omega), s4, s5
 
 
-def sliding_mode_law(x_e: Real, y_e: Real, theta_e: Real, v_r: Real, omega_r: Real, sigma: Real,
-                     heading_law: Callable[[Real], Real], position_law: Callable[[Real], Real], n1: Real, n2: Real,
-                     lateral_gain: Real, kappa_per_dt: Real, domega_r: Real | None,
-                     xp: Math = SCALAR) -> tuple[Real, Real, Real, Real]:
+def sliding_mode_law(x_e: Real, y_e: Real, theta_e: Real, v_r: Real, omega_r: Real, sigma: Real, gains: Any,
+                     dt: float, domega_r: Real | None, xp: Math = SCALAR) -> tuple[Real, Real, Real, Real]:
     """:func:`sliding_mode_twist` on floats or arrays: ``(v, omega, s4, s5)`` from the error, the
-    reference twist, sigma, the two reaching laws' ``R`` and the gains (``kappa_per_dt`` is
-    ``reaching_step_limit / dt``, 0 without the cap; ``domega_r`` None without the feedforward)."""
+    reference twist and sigma. ``gains`` has the fields of :class:`SlidingModeGains` (the batch's
+    hold arrays, its reaching laws take arrays); ``domega_r`` is None without the feedforward."""
+    n1, n2 = gains.n1, gains.n2
+    # kappa / dt, 0 leaving the reaching terms uncapped (no cap, or no step to cap them over).
+    kappa_per_dt = gains.reaching_step_limit / dt if dt > 0.0 else 0.0
     s4, s5 = surfaces_of(x_e, y_e, theta_e, omega_r, n1, n2)
     lateral = 1.0 + sigma * sigma
-    omega = omega_r + capped_reaching(heading_law(s4), s4, kappa_per_dt, xp) + lateral_gain * v_r * y_e
+    omega = omega_r + capped_reaching(gains.heading_law(s4), s4, kappa_per_dt, xp) + gains.lateral_gain * v_r * y_e
     position = n2 * omega_r * omega_r * x_e
     if domega_r is not None:
         position -= n2 * domega_r * y_e
-    v = v_r + y_e * omega_r / lateral + (position + capped_reaching(position_law(s5), s5, kappa_per_dt, xp)) / (
+    v = v_r + y_e * omega_r / lateral + (position + capped_reaching(gains.position_law(s5), s5, kappa_per_dt, xp)) / (
         n1 * lateral)
     return v, omega, s4, s5
 
@@ -282,29 +280,17 @@ def slip_aware_error(x: float, y: float, yaw: float, reference: ReferenceSample,
     return (ref_v, *tracking_error_of(x, y, yaw, reference.x, reference.y, ref_yaw, sigma))
 
 
-def map_to_wheels(
-    demanded: BodyTwist,
-    slip: Slip,
-    mapping: WheelMapping,
-    previous: WheelSpeeds,
-    dt: float,
-) -> tuple[WheelSpeeds, BodyTwist, LimitReport]:
-    """Eq. 35 then curvature-keeping saturation; returns the wheels, the twist they give under
-    ``slip`` and the limit report.
-
-    Raises:
-        ControlDivergenceError: when the wheel speeds that realise ``demanded``, or the twist of
-            the limited ones, overflow (a slip estimate far outside [-1, 1]).
-    """
-    left, right, v, omega, report = wheel_command_values(demanded.v, demanded.omega, slip.left, slip.right, mapping,
-                                                         previous.left, previous.right, dt)
-    return WheelSpeeds(left, right), (BodyTwist(v, omega) if report.saturated else demanded), report
-
-
 def wheel_command_values(v: float, omega: float, slip_left: float, slip_right: float, mapping: WheelMapping,
                          previous_left: float, previous_right: float,
                          dt: float) -> tuple[float, float, float, float, LimitReport]:
-    """:func:`map_to_wheels` on values: the wheels, their twist and the limit report."""
+    """Eq. 35 for the demanded twist ``(v, omega)`` under the slip used, then curvature-keeping
+    saturation from the previous command: the wheels, the twist they give under that slip and the
+    limit report (:data:`~.limits.UNLIMITED`, and the demanded twist, when nothing was limited).
+
+    Raises:
+        ControlDivergenceError: when the wheel speeds that realise the twist, or the twist of
+            the limited ones, overflow (a slip estimate far outside [-1, 1]).
+    """
     geometry = mapping.geometry
     r, b = geometry.wheel_radius, geometry.track_width
     traction_left = traction(slip_left, mapping.min_traction)
@@ -366,17 +352,11 @@ class CommandHistory:
         self._previous_left, self._previous_right = previous
         self._started = True
 
-    def command(self, demanded: BodyTwist, slip: Slip, mapping: WheelMapping,
-                dt: float) -> tuple[WheelSpeeds, BodyTwist, LimitReport]:
-        """The limited wheel command for ``demanded`` (see :func:`map_to_wheels`), remembered."""
-        left, right, v, omega, report = self.command_values(demanded.v, demanded.omega, slip.left, slip.right,
-                                                            mapping, dt)
-        return WheelSpeeds(left, right), (BodyTwist(v, omega) if report.saturated else demanded), report
-
     def command_values(self, v: float, omega: float, slip_left: float, slip_right: float, mapping: WheelMapping,
                        dt: float) -> tuple[float, float, float, float, LimitReport]:
-        """:meth:`command` on values (see :func:`wheel_command_values`); the report is kept for
-        the record that ``update`` builds."""
+        """The limited wheel command for the demanded twist (:func:`wheel_command_values`),
+        remembered, as the wheels, their twist and the limit report; the report is kept for the
+        record that ``update`` builds."""
         if not self._started:
             self._started = True
             self._previous_left = self._previous_right = 0.0
@@ -425,12 +405,9 @@ class SlidingModeTracker(CommandHistory):
         checks: the :data:`TrackerValues`."""
         slip = self.mapping.slip_used(estimate)
         ref_v, x_e, y_e, theta_e = slip_aware_error(x, y, yaw, reference, slip)
-        sigma = slip[2]
-        gains = self.gains
         try:
-            v, omega, s4, s5 = sliding_mode_law(
-                x_e, y_e, theta_e, ref_v, reference.omega, sigma, gains.heading_law, gains.position_law, gains.n1,
-                gains.n2, gains.lateral_gain, gains.reaching_step_limit / dt if dt > 0.0 else 0.0, domega_r)
+            v, omega, s4, s5 = sliding_mode_law(x_e, y_e, theta_e, ref_v, reference.omega, slip[2], self.gains, dt,
+                                                domega_r)
         except OverflowError as exc:
             raise ControlDivergenceError(
                 f"control law overflowed at tracking error {TrackingError(x_e, y_e, theta_e)}") from exc
