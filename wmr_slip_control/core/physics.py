@@ -36,7 +36,7 @@ from .geometry import Pose2D, quaternion_to_yaw, wrap_angle
 from .kinematics import Slip, WheelSpeeds
 from .physics_config import Friction, PhysicsPlantConfig
 from .physics_model import mjcf, pair_friction
-from .plant import NOISE_DRAWS, MeasuredValues, PlantMeasurement, WheelMotion, clamp_command, held_command, with_noise
+from .plant import NOISE_DRAWS, MeasuredValues, PlantMeasurement, WheelMotion, check_step, clamp_command, with_noise
 from .slip import MAX_WHEEL_SLIP, MIN_WHEEL_SLIP, WHEEL_JOINTS, SlipField, contact_points
 from .timebase import NS_PER_S
 
@@ -153,7 +153,8 @@ class PhysicsPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
-        self.advance(*held_command(command, dt_ns, self.config.limits.max_wheel_speed), dt_ns)
+        check_step(command, dt_ns)
+        self.advance(command.left, command.right, dt_ns)
         return self.measurement
 
     def advance(self, cmd_left: float, cmd_right: float, dt_ns: int) -> MeasuredValues:

@@ -232,8 +232,8 @@ def clamp_command(command: Real, max_wheel_speed: Real, xp: Math = SCALAR) -> Re
     return xp.minimum(xp.maximum(command, -max_wheel_speed), max_wheel_speed)
 
 
-def held_command(command: WheelSpeeds, dt_ns: int, max_wheel_speed: float) -> tuple[float, float]:
-    """The command a plant holds for a step of ``dt_ns``: each side saturated at the motor's speed.
+def check_step(command: WheelSpeeds, dt_ns: int) -> None:
+    """What a plant's ``step`` checks before it holds ``command`` for ``dt_ns``.
 
     Raises:
         ValueError: for a non-positive step or a non-finite command.
@@ -242,7 +242,6 @@ def held_command(command: WheelSpeeds, dt_ns: int, max_wheel_speed: float) -> tu
         raise ValueError(f"plant step must be positive, got {dt_ns} ns")
     if not (math.isfinite(command.left) and math.isfinite(command.right)):
         raise ValueError(f"wheel command must be finite, got {command!r}")
-    return clamp_command(command.left, max_wheel_speed), clamp_command(command.right, max_wheel_speed)
 
 
 def rk4_increment(h: Real, k1: Real, k2: Real, k3: Real, k4: Real) -> Real:
@@ -371,7 +370,8 @@ class SkidSteerPlant:
         Raises:
             ValueError: for a non-positive step or a non-finite command.
         """
-        self.advance(*held_command(command, dt_ns, self._max_wheel_speed), dt_ns)
+        check_step(command, dt_ns)
+        self.advance(command.left, command.right, dt_ns)
         return self.measurement
 
     def advance(self, cmd_left: float, cmd_right: float, dt_ns: int) -> MeasuredValues:
@@ -387,8 +387,7 @@ class SkidSteerPlant:
         angle_right_start = self._angle_right
         boundaries = self._substep_boundaries(dt_ns)
         start = boundaries[0]
-        known = self._known_slip
-        start_slip = known[1] if known is not None and known[0] == self.time_ns else None
+        start_slip: tuple[float, float, float] | None = self._slip_now()
         for end in boundaries[1:]:
             forward, lateral = self._substep(start, end, cmd_left, cmd_right, start_slip)
             forward_integral += forward
