@@ -41,7 +41,6 @@ from typing import Any
 from .arraymath import SCALAR, Math, Real
 from .geometry import Pose2D
 from .kinematics import Slip
-from .limits import UNLIMITED
 from .tracker import (
     CommandHistory,
     SlipValues,
@@ -205,6 +204,4 @@ class FuzzyPidTracker(CommandHistory):
         step = dt if self.started else 0.0
         v, omega = fuzzy_pid_law(x_e, y_e, theta_e, ref_v, reference.omega, self.config.lateral_weight,
                                  lambda e: self._longitudinal.update(e, step), lambda e: self._heading.update(e, step))
-        left, right, twist_v, twist_omega, report = self.command_values(v, omega, slip[0], slip[1], self.mapping, dt)
-        return (x_e, y_e, theta_e, math.nan, math.nan, left, right, twist_v, twist_omega, v, omega,
-                0.0 if report is UNLIMITED else 1.0)
+        return self.step_values(x_e, y_e, theta_e, math.nan, math.nan, v, omega, slip, self.mapping, dt)

@@ -86,7 +86,7 @@ def sideslip_reference(reference: ReferenceSample, sigma: float) -> ReferenceSam
     with it the control law, are exact; without it a sideslip leaves a steady offset.
     """
     if sigma == 0.0:
-        # What sideslip_heading_speed gives for sigma = 0, without computing it.
+        # The same sample, not a copy of it.
         return reference
     yaw, v = sideslip_heading_speed(reference.yaw, reference.v, sigma)
     return ReferenceSample(reference.x, reference.y, yaw, v, reference.omega)
@@ -94,6 +94,9 @@ def sideslip_reference(reference: ReferenceSample, sigma: float) -> ReferenceSam
 
 def sideslip_heading_speed(yaw: Real, v: Real, sigma: Real, xp: Math = SCALAR) -> tuple[Real, Real]:
     """:func:`sideslip_reference`'s heading and speed on floats or arrays."""
+    if not xp.any(sigma):
+        # Without sideslip the same values (up to the sign of a zero heading), without atan and sqrt.
+        return yaw, v
     return yaw + xp.atan(sigma), v / xp.sqrt(1.0 + sigma * sigma)
 
 
@@ -275,8 +278,7 @@ def slip_aware_error(x: float, y: float, yaw: float, reference: ReferenceSample,
     """The reference speed under sideslip (:func:`sideslip_reference`) and the error of Eq. 29
     from there: ``(v_r', x_e, y_e, theta_e)``."""
     sigma = slip[2]
-    ref_yaw, ref_v = (reference.yaw, reference.v) if sigma == 0.0 else sideslip_heading_speed(
-        reference.yaw, reference.v, sigma)
+    ref_yaw, ref_v = sideslip_heading_speed(reference.yaw, reference.v, sigma)
     return (ref_v, *tracking_error_of(x, y, yaw, reference.x, reference.y, ref_yaw, sigma))
 
 
@@ -352,21 +354,22 @@ class CommandHistory:
         self._previous_left, self._previous_right = previous
         self._started = True
 
-    def command_values(self, v: float, omega: float, slip_left: float, slip_right: float, mapping: WheelMapping,
-                       dt: float) -> tuple[float, float, float, float, LimitReport]:
-        """The limited wheel command for the demanded twist (:func:`wheel_command_values`),
-        remembered, as the wheels, their twist and the limit report; the report is kept for the
-        record that ``update`` builds."""
+    def step_values(self, x_e: float, y_e: float, theta_e: float, s4: float, s5: float, v: float, omega: float,
+                    slip: SlipValues, mapping: WheelMapping, dt: float) -> TrackerValues:
+        """A step's :data:`TrackerValues` from the law's error, surfaces and twist ``(v, omega)``:
+        the limited wheel command for that twist (:func:`wheel_command_values`), remembered. The
+        limit report is kept for the record that ``update`` builds."""
         if not self._started:
             self._started = True
             self._previous_left = self._previous_right = 0.0
             self._report = STARTING
-            return 0.0, 0.0, 0.0, 0.0, STARTING
+            return x_e, y_e, theta_e, s4, s5, 0.0, 0.0, 0.0, 0.0, v, omega, 1.0
         left, right, twist_v, twist_omega, report = wheel_command_values(
-            v, omega, slip_left, slip_right, mapping, self._previous_left, self._previous_right, dt)
+            v, omega, slip[0], slip[1], mapping, self._previous_left, self._previous_right, dt)
         self._previous_left, self._previous_right = left, right
         self._report = report
-        return left, right, twist_v, twist_omega, report
+        saturated = 0.0 if report is UNLIMITED else 1.0
+        return x_e, y_e, theta_e, s4, s5, left, right, twist_v, twist_omega, v, omega, saturated
 
     def ramp_down(self, limits: WheelCommandLimits, dt: float) -> WheelSpeeds:
         """One step of ``dt`` seconds towards zero within the acceleration limit (a disable,
@@ -414,6 +417,4 @@ class SlidingModeTracker(CommandHistory):
         if not (math.isfinite(v) and math.isfinite(omega)):
             raise ControlDivergenceError(
                 f"control law gave {BodyTwist(v, omega)} at tracking error {TrackingError(x_e, y_e, theta_e)}")
-        left, right, twist_v, twist_omega, report = self.command_values(v, omega, slip[0], slip[1], self.mapping, dt)
-        return (x_e, y_e, theta_e, s4, s5, left, right, twist_v, twist_omega, v, omega,
-                0.0 if report is UNLIMITED else 1.0)
+        return self.step_values(x_e, y_e, theta_e, s4, s5, v, omega, slip, self.mapping, dt)
