@@ -6,12 +6,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from wmr_slip_control.core.evaluation import TRACKING_VARIABLES, RunSeries, evaluate_run
 from wmr_slip_control.core.metrics import (
     Window,
     change_episodes,
     chattering_index,
+    join_episodes,
     response_metrics,
     rms,
     settling_after,
@@ -216,6 +219,25 @@ def test_a_continuous_perturbation_is_one_episode_and_separate_steps_are_separat
     assert episodes[0] == (1.0, 1.0)
     assert episodes[1][0] == pytest.approx(2.0) and episodes[1][1] == pytest.approx(3.0)
     assert len(episodes) == 2
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
+@given(steps=st.lists(st.integers(1, 40), min_size=1, max_size=60),
+       changes=st.lists(st.booleans(), min_size=60, max_size=60))
+def test_change_episodes_join_the_changed_samples_as_join_episodes_does(steps, changes):
+    # Uneven sample spacing (1 to 40 ms, so gaps on both sides of EPISODE_GAP) and any pattern
+    # of changes: the vectorised grouping is join_episodes' of the changed samples' times.
+    t = np.cumsum(np.array(steps, dtype=float) * 0.005)
+    signal = np.cumsum(np.where(changes[:t.size], 1.0, 0.0))
+    changed = np.abs(np.diff(signal)) > 1e-6
+    expected = join_episodes([(float(time), float(time)) for time in t[1:][changed]])
+    assert change_episodes(t, [signal]) == expected
+
+
+def test_evaluate_run_names_a_series_whose_length_differs_from_the_times():
+    series = RunSeries(t=T, tracking={"x_e": np.zeros(T.size - 1)}, estimate={}, truth={}, commands={})
+    with pytest.raises(ValueError, match="time and x_e shapes differ"):
+        evaluate_run(series, (WHOLE,))
 
 
 def test_settling_is_nan_when_the_estimate_never_gets_there():

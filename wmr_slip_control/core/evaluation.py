@@ -26,10 +26,10 @@ from .metrics import (
     Window,
     change_episodes,
     chattering_index,
-    response_metrics,
     rms,
     settling_after,
     window_mask,
+    windowed_response,
 )
 from .tracker import sideslip_reference, tracking_error
 from .trajectories import ReferenceSample
@@ -198,20 +198,25 @@ def evaluate_run(series: RunSeries, windows: tuple[Window, ...]) -> dict[str, An
     """
     result: dict[str, Any] = {"windows": {}}
     t = series.t
+    for signals in (series.tracking, series.estimate, series.truth):
+        for name, values in signals.items():
+            if values.shape != t.shape:
+                raise ValueError(f"time and {name} shapes differ: {t.shape} vs {values.shape}")
     for window in windows:
-        if not window_mask(t, window).any():
+        mask = window_mask(t, window)
+        if not mask.any():
             continue
+        tw = t[mask]
         entry: dict[str, Any] = {"start": window.start, "end": window.end, "tracking": {}, "slip": {}}
         for name, _unit, floor in TRACKING_VARIABLES:
             if name not in series.tracking:
                 continue
-            m = response_metrics(t, series.tracking[name], window, floor)
+            m = windowed_response(tw, series.tracking[name][mask], window, floor)
             entry["tracking"][name] = {
                 "adjust_time": _finite_or_none(m.adjust_time), "oscillations": m.oscillations,
                 "overshoot": m.overshoot, "rmse": m.rmse,
                 "max_after_settling": _finite_or_none(m.max_after_settling), "band": m.band,
             }
-        mask = window_mask(t, window)
         for name, _unit in SLIP_VARIABLES:
             if name in series.estimate and name in series.truth:
                 error = series.estimate[name][mask] - series.truth[name][mask]

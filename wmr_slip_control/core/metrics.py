@@ -81,14 +81,23 @@ def response_metrics(
     mask = window_mask(t, window)
     if not mask.any():
         raise ValueError(f"window {window.name!r} [{window.start}, {window.end}) holds no samples")
-    tw = t[mask]
-    ew = e[mask]
-    if not np.all(np.isfinite(ew)):
+    return windowed_response(t[mask], e[mask], window, band_floor, band_fraction)
+
+
+def windowed_response(tw: FloatArray, ew: FloatArray, window: Window, band_floor: float,
+                      band_fraction: float = DEFAULT_BAND_FRACTION) -> ResponseMetrics:
+    """:func:`response_metrics` of the samples ``tw``, ``ew`` already cut to ``window`` (at least
+    one), for a caller that cuts several signals to the same window once.
+
+    Raises:
+        ValueError: for non-finite samples.
+    """
+    if not np.isfinite(ew).all():
         raise ValueError(f"non-finite samples in window {window.name!r}")
     magnitude = np.abs(ew)
     band = max(band_fraction * float(magnitude[0]), band_floor)
-    outside = np.flatnonzero(magnitude > band)
-    rmse = float(np.sqrt(np.mean(ew * ew)))
+    outside = (magnitude > band).nonzero()[0]
+    rmse = float(np.sqrt((ew * ew).mean()))
     if outside.size == 0:
         return ResponseMetrics(0.0, 0, 0.0, rmse, float(magnitude.max()), band)
     last = int(outside[-1])
@@ -135,13 +144,22 @@ def change_episodes(t: FloatArray, signals: Sequence[FloatArray], tolerance: flo
     """Intervals in which any of ``signals`` changes: samples that differ from the previous one by
     more than ``tolerance``, grouped while less than ``gap`` seconds apart. Each episode is
     (time of its first changed sample, time of its last); a step gives (t_step, t_step), a
-    continuous perturbation one episode over its whole length."""
+    continuous perturbation one episode over its whole length. ``t`` is in time order, as every
+    run's series is (the simulator's steps; a bag's messages sorted by their stamps), so that
+    this is :func:`join_episodes` of the changed samples, without a Python loop over them."""
     if t.size < 2:
         return []
     changed = np.zeros(t.size - 1, dtype=bool)
     for signal in signals:
         changed |= np.abs(np.diff(signal)) > tolerance
-    return join_episodes([(float(time), float(time)) for time in t[1:][changed]], gap)
+    times = t[1:][changed]
+    if times.size == 0:
+        return []
+    # join_episodes joins a sample to the episode before it while it is less than gap after it.
+    breaks = (~(np.diff(times) < gap)).nonzero()[0]
+    firsts = times[np.concatenate(([0], breaks + 1))].tolist()
+    lasts = times[np.concatenate((breaks, [times.size - 1]))].tolist()
+    return list(zip(firsts, lasts, strict=True))
 
 
 def settling_after(t: FloatArray, estimate: FloatArray, truth: FloatArray,
