@@ -392,7 +392,8 @@ class _Chunk:
     def _wheels(self, commands: FloatArray, h: FloatArray, active: Any) -> tuple[FloatArray, ...]:
         """Each side's wheel_motion over every piece (arrays (2, pieces, n)), piece after piece
         while any wheel still moves; once every wheel holds its command without lag, the
-        remaining pieces (which then all start from the same speed) in one call."""
+        remaining pieces (which then all start from the same speed) in one call. Each piece
+        starts at the speed the one before ended with, to the last bit."""
         lag, accel = self._motor
         speeds = self.wheel_speed
         pieces = h.shape[0]
@@ -452,16 +453,24 @@ class _Chunk:
         t0 = float(starts[0, 0])
         perturbation = self.perturbation
         running = perturbation is not None and bool(np.any((perturbation[0] <= t0) & (t0 < perturbation[1])))
-        if active is None and not running:
-            # No jump inside the step and no perturbation running: rk4_substep's "constant" slip.
-            slip = self._slip(t0, 0.0, 0.0, 0.0, False)
+        constant = active is None and not running
+        if constant:
+            # No jump inside the step and no perturbation running: rk4_substep's "constant" slip,
+            # the one _measure took at the step's start (a slip of time alone reads no pose).
+            slip = self.true_slip
             slips = [slip, slip, slip]
         else:
             slips = [self._slip(starts, 0.0, 0.0, 0.0, False), self._slip(starts + half, 0.0, 0.0, 0.0, False),
                      self._slip(ends, 0.0, 0.0, 0.0, True)]
-        twists = [wheel_twist(r, b, wheels[0], wheels[1], slip[0], slip[1])
-                  for wheels, slip in ((w0, slips[0]), (wm, slips[1]), (w1, slips[2]))]
-        (f1, k1), (f2, k2), (f4, k4) = twists
+        f1, k1 = wheel_twist(r, b, w0[0], w0[1], slips[0][0], slips[0][1])
+        f2, k2 = wheel_twist(r, b, wm[0], wm[1], slips[1][0], slips[1][1])
+        if constant:
+            # A piece ends at the wheel speeds the next one starts from (see _wheels), under the
+            # same slip: the fourth stage's twist is the next piece's first, but for the last piece.
+            f_end, k_end = wheel_twist(r, b, w1[0, -1:], w1[1, -1:], slip[0], slip[1])
+            f4, k4 = np.concatenate([f1[1:], f_end]), np.concatenate([k1[1:], k_end])
+        else:
+            f4, k4 = wheel_twist(r, b, w1[0], w1[1], slips[2][0], slips[2][1])
 
         def masked(increment: FloatArray) -> FloatArray:
             return increment if active is None else np.where(active, increment, 0.0)
