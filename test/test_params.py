@@ -326,6 +326,24 @@ def test_missing_params_file_raises_one_line(tmp_path):
         read_params_file(tmp_path / "missing.yaml")
 
 
+def test_a_params_file_that_is_not_utf8_raises_one_line(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("tracker:\n  ros__parameters:\n    frame_id: b\xe4se\n".encode("latin-1"))
+    with pytest.raises(ParameterError, match=r"^params file .*latin1\.yaml is not UTF-8 text \(byte 43\)$"):
+        read_params_file(path)
+
+
+def test_a_params_file_is_read_again_once_it_changes_and_callers_get_their_own_copy(tmp_path):
+    path = write(tmp_path, "p.yaml", "tracker:\n  ros__parameters:\n    limits:\n      max_wheel_speed: 80.0\n"
+                                     "    gains:\n      list: [1.0, 2.0]\n")
+    first = read_params_file(path)
+    first["tracker"]["gains.list"].append(3.0)
+    first["tracker"]["limits.max_wheel_speed"] = 1.0
+    assert read_params_file(path) == {"tracker": {"limits.max_wheel_speed": 80.0, "gains.list": [1.0, 2.0]}}
+    path.write_text("tracker:\n  ros__parameters:\n    limits:\n      max_wheel_speed: 90.0\n", encoding="utf-8")
+    assert read_params_file(path) == {"tracker": {"limits.max_wheel_speed": 90.0}}
+
+
 # ----------------------------------------------------------------------------- shipped files
 
 

@@ -16,6 +16,8 @@ one, and a wildcard section does not lose to a node section merely for being a w
 
 from __future__ import annotations
 
+import copy
+import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,15 +44,31 @@ one at a tenth of the cost, which a sweep that loads a scenario per run feels.""
 
 
 def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
-    """Node section name -> flat {dotted name: value} for one file.
+    """Node section name -> flat {dotted name: value} for one file (the caller's own copy).
+
+    A file is parsed once while it stays as it is (same inode, size and modification time): a sweep
+    builds a scenario per run from the same node defaults and base scenario, and parsing them
+    was nine tenths of building one.
 
     Raises:
         ParameterError: unreadable file, or not in the params-file layout.
     """
     try:
+        status = path.stat()
+    except OSError as exc:
+        raise ParameterError(f"cannot read params file {path}: {exc.strerror}") from exc
+    sections = _parsed_params_file(path, status.st_mtime_ns, status.st_size, status.st_ino)
+    return {name: copy.deepcopy(values) for name, values in sections.items()}
+
+
+@functools.lru_cache(maxsize=64)
+def _parsed_params_file(path: Path, _mtime_ns: int, _size: int, _inode: int) -> dict[str, dict[str, Any]]:
+    try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ParameterError(f"cannot read params file {path}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"params file {path} is not UTF-8 text (byte {exc.start})") from exc
     try:
         document = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
