@@ -33,11 +33,11 @@ def _where(condition: Any, a: Any, b: Any) -> Any:
 def _any(condition: Any) -> bool:
     # np.count_nonzero is a C loop without the Python layer of ndarray.any and np.any: 0.5
     # against 1.3 us on a thousand runs' booleans. Both count NaN as true.
-    return np.count_nonzero(condition) > 0 if isinstance(condition, np.ndarray) else bool(condition)
+    return bool(np.count_nonzero(condition)) if isinstance(condition, np.ndarray) else bool(condition)
 
 
 def _all(condition: Any) -> bool:
-    return np.count_nonzero(condition) == condition.size if isinstance(condition, np.ndarray) else bool(condition)
+    return bool(np.count_nonzero(condition) == condition.size) if isinstance(condition, np.ndarray) else bool(condition)
 
 
 def _namespace(name: str, doc: str, **members: Any) -> types.ModuleType:
