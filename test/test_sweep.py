@@ -6,13 +6,16 @@ import csv
 import itertools
 import json
 import math
+import re
+import shutil
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from wmr_slip_control.params.scenario import load_scenario
+from wmr_slip_control.params import scenario as scenario_module
+from wmr_slip_control.params.scenario import config_dir, load_scenario
 from wmr_slip_control.tools import backends, sweep
 from wmr_slip_control.tools.backends import run_row
 from wmr_slip_control.tools.sweep_spec import SpecError, load_spec, parse_spec
@@ -296,3 +299,91 @@ def test_runs_on_the_physics_plant_go_through_the_same_sweep(tmp_path):
     assert [r["skid_steer_sim.plant"] for r in rows] == ["kinematic", "mujoco"]
     assert not any(r["diverged"] for r in rows)
     assert rows[0]["whole.x_e.rmse"] != rows[1]["whole.x_e.rmse"]
+
+
+def test_the_summary_puts_each_grid_value_under_its_own_axis(tmp_path):
+    out = tmp_path / "out"
+    spec = write_spec(tmp_path, parameters={"tracker.gains.mu21": {"values": [1.0, 5.0, 20.0]},
+                                            "tracker.gains.n1": {"values": [2.0, 8.0]}})
+    assert sweep.main([str(spec), "--output", str(out)]) == 0
+    summary = (out / "summary.md").read_text().splitlines()
+    header = next(k for k, line in enumerate(summary)
+                  if line.startswith("| tracker.gains.mu21 | tracker.gains.n1 | diverged |"))
+    cells = [line.split(" | ")[:2] for line in summary[header + 2:header + 8]]
+    assert cells == [[f"| {mu21}", str(n1)] for mu21, n1 in itertools.product((1.0, 5.0, 20.0), (2.0, 8.0))]
+
+
+def test_a_run_that_breaks_a_check_across_parameters_is_refused_before_any_runs(tmp_path, capsys):
+    # The physics plant takes no injected slip: its grid point's run (1) breaks the check.
+    no_steps = {"skid_steer_sim.duration": 1.0, "skid_steer_sim.slip.step_times": [],
+                "skid_steer_sim.slip.step_left": [], "skid_steer_sim.slip.step_right": [],
+                "skid_steer_sim.slip.step_sigma": []}
+    spec = write_spec(tmp_path, overrides=no_steps,
+                      parameters={"skid_steer_sim.plant": {"values": ["kinematic", "mujoco"]}})
+    out = tmp_path / "out"
+    assert sweep.main([str(spec), "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "run 1: skid_steer_sim: invalid plant: mujoco takes no injected slip" in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_overridden_lists_need_only_agree_with_the_swept_whole_lists(tmp_path):
+    lists = {**SHORT, "skid_steer_sim.slip.step_times": [1.0, 2.0], "skid_steer_sim.slip.step_sigma": [0.0, 0.0],
+             "skid_steer_sim.slip.step_right": [0.25, 0.25]}
+    spec = load_spec(write_spec(tmp_path, overrides=lists, parameters={
+        "skid_steer_sim.slip.step_left": {"values": [[0.1, 0.2], [0.3, 0.0]]}}))
+    assert [step.left for step in spec.scenario(1).slip.schedule.steps] == [0.3, 0.0]
+
+
+def _finished(tmp_path: Path) -> tuple[Path, Path]:
+    spec = small_spec(tmp_path)
+    out = tmp_path / "out"
+    assert sweep.main([str(spec), "--output", str(out)]) == 0
+    return spec, out
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    (lambda out: (out / "sweep.json").unlink(), "holds rows.jsonl but no sweep.json"),
+    (lambda out: (out / "sweep.json").write_text('{"fingerprint": "ab'), "is not a sweep's state"),
+    (lambda out: (out / "sweep.json").write_text("[1, 2]"), "holds the results of another sweep spec"),
+    (lambda out: (out / "rows.jsonl").write_text('{"run": 999, "diverged": false}\n'), "line 1 is not a row"),
+    (lambda out: (out / "rows.jsonl").write_text('{"foo": 1}\n[1, 2]\n'), "line 1 is not a row"),
+    (lambda out: ((out / "rows.jsonl").unlink(), (out / "rows.jsonl").mkdir()), "cannot use .*rows.jsonl"),
+])
+def test_a_damaged_results_directory_is_refused_in_one_line(tmp_path, capsys, damage, message):
+    spec, out = _finished(tmp_path)
+    capsys.readouterr()
+    damage(out)
+    assert sweep.main([str(spec), "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and err.startswith("wmr_sweep: ") and err.count("\n") == 1
+
+
+def test_garbage_bytes_in_the_rows_are_left_out_like_a_torn_line(tmp_path):
+    spec, out = _finished(tmp_path)
+    with (out / "rows.jsonl").open("ab") as rows:
+        rows.write(b"\xff\xfe{\"run\"\n")
+    assert sweep.main([str(spec), "--output", str(out)]) == 0
+    assert [row["run"] for row in _rows(out)] == [0, 1, 2, 3]
+
+
+def test_an_output_that_is_a_file_or_edited_node_defaults_are_refused(tmp_path, capsys, monkeypatch):
+    spec = small_spec(tmp_path)
+    existing = tmp_path / "file"
+    existing.write_text("x")
+    assert sweep.main([str(spec), "--output", str(existing)]) == 2
+    assert "cannot use" in capsys.readouterr().err
+    config = tmp_path / "config"
+    shutil.copytree(config_dir(), config)
+    monkeypatch.setattr(scenario_module, "config_dir", lambda: config)
+    before = load_spec(spec).fingerprint()
+    tracker = config / "tracker.yaml"
+    tracker.write_text(tracker.read_text().replace("max_wheel_speed: 150.0", "max_wheel_speed: 140.0"))
+    assert load_spec(spec).fingerprint() != before
+
+
+def test_a_spec_that_is_not_utf8_is_refused_in_one_line(tmp_path, capsys):
+    path = tmp_path / "spec.yaml"
+    path.write_bytes("base: paper_circle\n# caf\xe9\n".encode("latin-1"))
+    assert sweep.main([str(path), "--output", str(tmp_path / "out")]) == 2
+    assert "is not UTF-8 text" in capsys.readouterr().err

@@ -34,31 +34,37 @@ and the runs an interrupt can lose."""
 
 
 class SweepStore:
-    """The finished rows of a sweep in ``DIR``, appended one JSON line each as they arrive."""
+    """The finished rows of a sweep in ``DIR``, appended one JSON line each as they arrive.
+
+    Raises:
+        SpecError: for a directory that is not this spec's sweep (another spec's, rows without
+            the state file, rows that are not this sweep's), or that cannot be written.
+    """
 
     def __init__(self, directory: Path, spec: SweepSpec) -> None:
         self.directory = directory
         self.rows: dict[int, Row] = {}
         state = directory / STATE_FILE
-        fingerprint = spec.fingerprint()
-        if state.is_file():
-            previous = json.loads(state.read_text()).get("fingerprint")
-            if previous != fingerprint:
-                raise SpecError(f"{directory} holds the results of another sweep spec (or an edited base "
-                                "scenario); choose a new --output")
-        directory.mkdir(parents=True, exist_ok=True)
-        state.write_text(json.dumps({"spec": str(spec.source), "fingerprint": fingerprint, "runs": spec.total}) + "\n")
         path = directory / ROWS_FILE
-        if path.is_file():
-            for line in path.read_text().splitlines():
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # the line being written when the sweep was killed
-                self.rows[int(row["run"])] = row
-        self._stream = path.open("a", encoding="utf-8")
-        if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-            self._stream.write("\n")  # after a torn last line, the next row starts a line of its own
+        fingerprint = spec.fingerprint()
+        try:
+            if state.exists():
+                if _state_fingerprint(state) != fingerprint:
+                    raise SpecError(f"{directory} holds the results of another sweep spec (or an edited base "
+                                    "scenario or node defaults); choose a new --output")
+            elif path.exists():
+                raise SpecError(f"{directory} holds {ROWS_FILE} but no {STATE_FILE}: not a sweep this command "
+                                "can resume; choose a new --output")
+            directory.mkdir(parents=True, exist_ok=True)
+            state.write_text(json.dumps({"spec": str(spec.source), "fingerprint": fingerprint, "runs": spec.total})
+                             + "\n")
+            if path.exists():
+                self.rows = _stored_rows(path, spec.total)
+            self._stream = path.open("a", encoding="utf-8")
+            if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+                self._stream.write("\n")  # after a torn last line, the next row starts a line of its own
+        except OSError as exc:
+            raise SpecError(f"cannot use {exc.filename or directory} for the results: {exc.strerror}") from exc
 
     def add(self, rows: Iterable[Row]) -> None:
         for row in rows:
@@ -68,6 +74,33 @@ class SweepStore:
 
     def close(self) -> None:
         self._stream.close()
+
+
+def _state_fingerprint(state: Path) -> object:
+    try:
+        document = json.loads(state.read_bytes())
+    except ValueError:
+        raise SpecError(f"{state} is not a sweep's state (not JSON); choose a new --output") from None
+    return document.get("fingerprint") if isinstance(document, dict) else None
+
+
+def _stored_rows(path: Path, total: int) -> dict[int, Row]:
+    """The rows of ``path``, each run's last; lines that do not parse are the ones a killed
+    sweep was writing (whole lines were appended after them), and are left out."""
+    rows: dict[int, Row] = {}
+    for number, line in enumerate(path.read_bytes().split(b"\n"), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except ValueError:  # JSON or UTF-8 torn by the kill
+            continue
+        run = row.get("run") if isinstance(row, dict) else None
+        if not isinstance(run, int) or isinstance(run, bool) or not 0 <= run < total or "diverged" not in row:
+            raise SpecError(f"{path} line {number} is not a row of this sweep (runs 0..{total - 1}); "
+                            "choose a new --output")
+        rows[run] = row
+    return rows
 
 
 class Progress:

@@ -14,7 +14,8 @@ A spec is a YAML file (docs/sweeps.md)::
 
 Run ``k`` is grid point ``k // runs`` with draw ``k % runs``. The draws depend on the seed and
 the spec only, never on how the runs are split into chunks or where they execute. Every value is
-checked against the node's parameter schema (:mod:`..params.schemas`) before anything runs.
+checked against the node's parameter schema (:mod:`..params.schemas`), and every run's values
+together, before anything runs.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ import yaml
 from ..core.gains import GAIN_PRESETS
 from ..core.simulator import Scenario
 from ..params.files import read_params_file
-from ..params.scenario import SIMULATED_NODES, load_scenario, node_values, scenario_path
+from ..params.scenario import SIMULATED_NODES, load_scenario, node_files, node_values, scenario_path
 from ..params.schemas import SCHEMAS
 from ..params.spec import ParameterError, ParamSpec
 
@@ -105,11 +106,12 @@ class SweepSpec:
     def grid_point(self, index: int) -> dict[str, Any]:
         """Grid axis path -> value at grid point ``index``; the last axis varies fastest, as in
         :func:`itertools.product`."""
-        point = {}
+        digits = {}
         for axis in reversed(self.grid_axes):
             index, digit = divmod(index, len(axis.args))
-            point[axis.path] = axis.args[digit]
-        return point
+            digits[axis.path] = digit
+        # In the spec's order, which the summary's columns follow.
+        return {axis.path: axis.args[digits[axis.path]] for axis in self.grid_axes}
 
     def run_parameters(self, run: int) -> dict[str, Any]:
         """Swept path -> value of run ``run`` (as written: a scalar even for a list parameter)."""
@@ -139,9 +141,12 @@ class SweepSpec:
         return dataclasses.replace(scenario, name=f"{self.base.stem}_run_{run}")
 
     def fingerprint(self) -> str:
-        """Changes with anything that changes a run: the spec's values and the base file's text."""
-        document = {"base": str(self.base), "base_text": self.base.read_text(encoding="utf-8"), "runs": self.runs,
-                    "seed": self.seed, "overrides": self.overrides,
+        """Changes with anything that changes a run: the spec's values, the base file's text and
+        the node defaults' (``config/<node>.yaml``, which the base's values are laid over)."""
+        defaults = {schema.node: node_files(schema.node, None)[0].read_text(encoding="utf-8")
+                    for schema in SIMULATED_NODES}
+        document = {"base": str(self.base), "base_text": self.base.read_text(encoding="utf-8"), "defaults": defaults,
+                    "runs": self.runs, "seed": self.seed, "overrides": self.overrides,
                     "axes": [[a.path, a.distribution, list(a.args)] for a in self.axes]}
         return hashlib.sha256(json.dumps(document, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -199,7 +204,13 @@ def parse_spec(document: Any, source: Path) -> SweepSpec:
         raise SpecError(f"runs: {runs} draws need a random parameter (uniform, loguniform, normal or lhs); "
                         "without one every draw would be the same run")
     _imply_custom_gains(axes, overrides, base)
-    base_values = {schema.node: node_values(schema, base, (), overrides.get(schema.node)) for schema in SIMULATED_NODES}
+    # The lists' lengths with the first grid point's whole lists in place: overrides that set
+    # lists of another length than the base's agree with the swept ones, not with the base alone.
+    first = {node: dict(values) for node, values in overrides.items()}
+    for axis in axes:
+        if axis.is_grid and isinstance(axis.args[0], list):
+            first.setdefault(axis.node, {})[axis.name] = axis.args[0]
+    base_values = {schema.node: node_values(schema, base, (), first.get(schema.node)) for schema in SIMULATED_NODES}
     base_lists = {}
     for axis in axes:
         spec = SCHEMAS[axis.node].by_name[axis.name]
@@ -212,9 +223,11 @@ def parse_spec(document: Any, source: Path) -> SweepSpec:
         raise SpecError("metric: expected a metric column name such as after_onset.x_e.rmse")
     for axis in axes:
         _check_values(spec, axis)
-    # Every run's values are in range; the checks across parameters are made on the first
-    # run now, and on each run when it is built.
-    spec.scenario(0)
+    # Every value is in range; the checks across parameters (list lengths, a plant that takes no
+    # injected slip) need each run's values together. Building every run's scenario costs about
+    # a millisecond a run (a tenth of simulating one), so that no sweep stops halfway.
+    for run in range(spec.total):
+        spec.scenario(run)
     return spec
 
 
