@@ -151,6 +151,16 @@ def test_saturation_is_flagged_per_run():
     assert runs[10].metrics["saturated_share"] > runs[0].metrics["saturated_share"] > 0.0
 
 
+def test_the_first_zero_command_is_not_saturation():
+    # Without limits only the start rule's zero command is marked in the series; the run is not flagged.
+    unlimited = with_limits(short(load_scenario("paper_circle")), math.inf, math.inf)
+    (batched,) = simulate_batch([unlimited], keep_series=True)
+    assert batched.result is not None and batched.result["saturated"][0] == 1.0
+    assert not batched.result["saturated"][1:].any() and not batched.saturated
+    tight = with_limits(short(load_scenario("paper_circle")), 20.0, 50.0)
+    assert simulate_batch([tight])[0].saturated
+
+
 def test_a_diverging_run_is_flagged_and_leaves_the_others_of_its_batch_unchanged():
     circle = short(load_scenario("paper_circle"))
     explicit = dataclasses.replace(circle.observer, discretisation="explicit")

@@ -387,3 +387,33 @@ def test_a_spec_that_is_not_utf8_is_refused_in_one_line(tmp_path, capsys):
     path.write_bytes("base: paper_circle\n# caf\xe9\n".encode("latin-1"))
     assert sweep.main([str(path), "--output", str(tmp_path / "out")]) == 2
     assert "is not UTF-8 text" in capsys.readouterr().err
+
+
+def test_every_metric_column_of_an_evaluation_is_a_metric_name_and_a_typo_is_not(tmp_path):
+    row = run_row(0, load_spec(small_spec(tmp_path)).scenario(0))
+    metrics = [k for k in row if k not in ("run", "diverged", "saturated", "failure")]
+    assert len(metrics) > 50 and all(backends.is_metric_name(k) for k in metrics)
+    assert not any(backends.is_metric_name(k) for k in ("after_onset.xe.rmse", "after_onset.x_e", "onset.x_e.rmse",
+                                                        "after_onset.s_L.adjust_time", "saturated"))
+
+
+def test_a_metric_typo_is_refused_and_a_metric_no_run_has_is_reported(tmp_path, capsys):
+    with pytest.raises(SpecError, match=r"metric: 'after_onset\.xe\.rmse' is not a metric column"):
+        load_spec(write_spec(tmp_path, metric="after_onset.xe.rmse"))
+    # The slip changes at 1.5 s, after these 1 s runs have ended: no after_onset window.
+    spec = write_spec(tmp_path, overrides={**SHORT, "skid_steer_sim.duration": 1.0}, metric="after_onset.x_e.rmse",
+                      parameters={"tracker.slip_compensation": {"values": [True, False]}})
+    assert sweep.main([str(spec), "--output", str(tmp_path / "out")]) == 0
+    assert "no run has the metric after_onset.x_e.rmse" in capsys.readouterr().err
+    assert "No run has after_onset.x_e.rmse" in (tmp_path / "out" / "summary.md").read_text()
+
+
+def test_a_sweep_whose_runs_all_diverge_lists_them_and_why(tmp_path):
+    ideal = {"skid_steer_sim.duration": 0.3, "skid_steer_sim.control_period": 0.001,
+             "skid_steer_sim.limits.max_wheel_speed": math.inf, "skid_steer_sim.limits.max_wheel_accel": math.inf,
+             "tracker.limits.max_wheel_speed": math.inf, "tracker.limits.max_wheel_accel": math.inf}
+    spec = write_spec(tmp_path, overrides=ideal, parameters={"tracker.gains.mu21": {"values": [7.0, 8.0]}})
+    assert sweep.main([str(spec), "--output", str(tmp_path / "out")]) == 0
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "- diverged: 2; some command at a limit: 0" in summary
+    assert "## Diverged runs" in summary and summary.count("| diverged at t=") == 2

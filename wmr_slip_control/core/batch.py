@@ -90,7 +90,8 @@ class BatchRun:
         diverged_at: simulated time of the divergence, s (None otherwise, and for a run on
             the physics plant, which runs on its own; its ``reason`` gives the time).
         reason: what diverged.
-        saturated: whether any command was limited.
+        saturated: whether the limits cut any command (the first command, zero by the
+            tracker's start rule, does not count).
         metrics: :func:`~.evaluation.evaluate_run` of the run, windowed by
             :func:`~.evaluation.run_windows` as ``wmr_paper`` does.
         result: the time series, with ``keep_series`` (the columns up to the divergence only).
@@ -158,7 +159,7 @@ def _independent_run(index: int, scenario: Scenario, keep_series: bool, evaluate
     if evaluate:
         series = result.series()
         metrics = evaluate_run(series, run_windows(series, scenario.duration_ns / NS_PER_S))
-    return BatchRun(index, scenario, False, None, None, bool(result["saturated"].any()), metrics,
+    return BatchRun(index, scenario, False, None, None, bool(result["saturated"][1:].any()), metrics,
                     result if keep_series else None)
 
 
@@ -648,7 +649,8 @@ class _Chunk:
                 estimate = self._observe(k, dt)
                 out = self._track(k, dt, reference, domega, estimate)
                 row = self._row(reference, estimate, out)
-                self.ever_saturated |= (out["saturated"] > 0.0) & ~self.diverged
+                if k > 0:  # the first command is zero by the start rule, not by a limit
+                    self.ever_saturated |= (out["saturated"] > 0.0) & ~self.diverged
                 for name, values in block.items():
                     values[k % RECORD_BLOCK] = row[name]
                 if (k + 1) % RECORD_BLOCK == 0 or k + 1 == steps:

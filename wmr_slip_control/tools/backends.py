@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 import signal
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -30,6 +31,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..core.batch import BatchRun, simulate_batch
+from ..core.evaluation import SLIP_VARIABLES, TRACKING_VARIABLES
+from ..core.metrics import ResponseMetrics
 from ..core.simulator import Scenario
 
 BACKENDS = ("local", "process", "ray")
@@ -90,6 +93,24 @@ def metric_columns(evaluation: dict[str, Any]) -> dict[str, Any]:
         columns[f"chattering_index.{side}"] = value
     columns["saturated_share"] = evaluation.get("saturated_share")
     return columns
+
+
+WINDOW_PATTERN = r"(transient|after_onset|perturbation(_[0-9]+)?|change_[0-9]+|whole)"
+"""The names :func:`~..core.evaluation.change_windows` gives windows."""
+_METRIC_NAME = re.compile("|".join((
+    rf"{WINDOW_PATTERN}\.(start|end)",
+    rf"{WINDOW_PATTERN}\.({'|'.join(name for name, _unit, _floor in TRACKING_VARIABLES)})"
+    rf"\.({'|'.join(ResponseMetrics._fields)})",
+    rf"{WINDOW_PATTERN}\.({'|'.join(name for name, _unit in SLIP_VARIABLES)})\.(rmse|max)",
+    rf"slip_settling\.({'|'.join(name for name, _unit in SLIP_VARIABLES)})\.[0-9]+"
+    r"\.(change_at|settled_from|settling_time)",
+    r"chattering_index\.(left|right)", r"saturated_share")))
+
+
+def is_metric_name(name: str) -> bool:
+    """Whether :func:`metric_columns` can give a column ``name`` (``test_sweep`` checks this
+    against a real evaluation's columns)."""
+    return _METRIC_NAME.fullmatch(name) is not None
 
 
 class Backend(Protocol):

@@ -219,6 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     for path in write_outputs(spec, store.rows, args.output, complete=bool(finished)):
         print(f"{path.suffix[1:] or 'file'}: {path}")
+    if spec.metric is not None and store.rows and not any(spec.metric in row for row in store.rows.values()):
+        print(f"wmr_sweep: no run has the metric {spec.metric} (its window does not occur in these runs)",
+              file=sys.stderr)
     if finished is None:
         return 2
     if not finished:

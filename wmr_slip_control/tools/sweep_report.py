@@ -125,6 +125,14 @@ def summary_lines(spec: SweepSpec, rows: Sequence[Row], columns: Sequence[str], 
                 means.append(f"{np.mean(finite):.4g}" if finite else "n/s")
             lines.append("| " + " | ".join(str(v) for v in spec.grid_point(index).values()) + f" | "
                          f"{len(members) - len(ok)}/{len(members)} | " + " | ".join(means) + " |")
+    if metric is not None and metric not in columns:
+        lines += ["", f"No run has {metric}: its window does not occur in these runs (after_onset needs a "
+                  "slip change before the run ends)."]
+    elif diverged and metric is None:
+        lines += ["", "## Diverged runs", "", "| run | " + " | ".join(a.path for a in spec.axes) + " | failure |",
+                  "|---" * (len(spec.axes) + 2) + "|"]
+        lines += [f"| {row['run']} | " + " | ".join(str(row.get(a.path)) for a in spec.axes)
+                  + f" | {row.get('failure')} |" for row in diverged[:WORST_CASES]]
     if metric is not None:
         worst = [r for r in rows if r.get("diverged")] + sorted(
             (r for r in rows if not r.get("diverged") and math.isfinite(_number(r.get(metric)))),

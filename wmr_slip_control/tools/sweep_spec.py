@@ -38,6 +38,7 @@ from ..params.files import read_params_file
 from ..params.scenario import SIMULATED_NODES, load_scenario, node_files, node_values, scenario_path
 from ..params.schemas import SCHEMAS
 from ..params.spec import ParameterError, ParamSpec
+from .backends import is_metric_name
 
 RANDOM_DISTRIBUTIONS = ("uniform", "loguniform", "normal", "lhs")
 GRID = "values"
@@ -219,8 +220,9 @@ def parse_spec(document: Any, source: Path) -> SweepSpec:
     draws = _draw(axes, runs, seed)
     spec = SweepSpec(source, base, runs, seed, overrides, axes,
                      document.get("metric") if isinstance(document.get("metric"), str) else None, draws, base_lists)
-    if "metric" in document and spec.metric is None:
-        raise SpecError("metric: expected a metric column name such as after_onset.x_e.rmse")
+    if "metric" in document and (spec.metric is None or not is_metric_name(spec.metric)):
+        raise SpecError(f"metric: {document['metric']!r} is not a metric column; expected a name such as "
+                        "after_onset.x_e.rmse (docs/sweeps.md lists them)")
     for axis in axes:
         _check_values(spec, axis)
     # Every value is in range; the checks across parameters (list lengths, a plant that takes no
