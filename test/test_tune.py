@@ -25,6 +25,14 @@ def spec(tmp_path: Path, name: str, **document: object) -> Path:
     return path
 
 
+def complete_trials(out: Path) -> list:
+    import optuna
+
+    study = optuna.load_study(study_name=tune.STUDY_NAME, storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(out / tune.JOURNAL))))
+    return [t for t in study.trials if t.state.name == "COMPLETE"]
+
+
 @pytest.fixture
 def specs(tmp_path):
     train = spec(tmp_path, "train", parameters={"skid_steer_sim.initial_pose.yaw": {"values": [2.0, 0.5]}})
@@ -105,11 +113,7 @@ def test_tuning_writes_a_tracker_params_file_the_schema_accepts_and_a_report(tmp
     # The study resumes: more trials add to the three already made.
     assert tune.main(["--output", str(out), "--train", str(train), "--holdout", str(holdout),
                       "--trials", "4", "--batch", "2", "--seed", "4"]) == 0
-    import optuna
-
-    study = optuna.load_study(study_name=tune.STUDY_NAME, storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(out / "study.journal"))))
-    assert len([t for t in study.trials if t.state.name == "COMPLETE"]) == 4
+    assert len(complete_trials(out)) == 4
 
 
 def test_unconstrained_tuning_reports_the_constraints_its_result_breaks(tmp_path, specs):
@@ -164,3 +168,96 @@ def test_nsga2_tunes_several_objectives(tmp_path, specs):
     assert tune.main(["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--sampler", "nsga2",
                       "--objectives", "adjust,rmse,chattering", "--trials", "3", "--batch", "3"]) == 0
     assert json.loads((out / "report.json").read_text())["constraint_violations"] == []
+
+
+def test_a_study_of_other_training_cases_or_weights_is_not_resumed(tmp_path, specs, capsys):
+    train, holdout = specs
+    out = tmp_path / "out"
+    common = ["--output", str(out), "--holdout", str(holdout), "--trials", "1"]
+    assert tune.main([*common, "--train", str(train)]) == 0
+    capsys.readouterr()
+    assert tune.main([*common, "--train", str(train), "--weights", "rmse=20"]) == 2
+    assert "--weights" in capsys.readouterr().err
+    # The same file with other content is other cases, whatever its name.
+    document = yaml.safe_load(train.read_text())
+    document["parameters"]["skid_steer_sim.initial_pose.yaw"]["values"] = [1.0, 0.5]
+    train.write_text(yaml.safe_dump(document))
+    assert tune.main([*common, "--train", str(train)]) == 2
+    assert "other training cases" in capsys.readouterr().err
+
+
+def test_training_cases_that_sweep_the_gains_are_refused(tmp_path, capsys):
+    swept = spec(tmp_path, "gains", parameters={"tracker.gains.mu21": {"values": [1.0, 2.0]}})
+    assert tune.main(["--output", str(tmp_path / "o"), "--train", str(swept), "--holdout", str(swept)]) == 2
+    err = capsys.readouterr().err
+    assert "tracker.gains.mu21 is swept" in err and err.count("\n") == 1
+
+
+def test_an_output_that_is_a_file_gets_one_line(tmp_path, specs, capsys):
+    train, holdout = specs
+    output = tmp_path / "file"
+    output.write_text("not a directory")
+    assert tune.main(["--output", str(output), "--train", str(train), "--holdout", str(holdout)]) == 2
+    err = capsys.readouterr().err
+    assert "is not a directory" in err and err.count("\n") == 1
+
+
+def test_a_torn_last_journal_line_is_dropped_and_a_damaged_one_before_it_refused(tmp_path, specs, capsys):
+    train, holdout = specs
+    out = tmp_path / "out"
+    common = ["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--batch", "1"]
+    assert tune.main([*common, "--trials", "1"]) == 0
+    journal = out / tune.JOURNAL
+    whole = journal.read_bytes()
+    journal.write_bytes(whole + b'{"op_code": 4, "worker_id": "torn')
+    assert tune.main([*common, "--trials", "2"]) == 0
+    assert journal.read_bytes().startswith(whole)
+    lines = journal.read_bytes().split(b"\n")
+    assert all(json.loads(line) for line in lines if line)
+    journal.write_bytes(b"\n".join([lines[0], b"garbage", *lines[1:]]))
+    capsys.readouterr()
+    assert tune.main([*common, "--trials", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "line 2 is not an Optuna journal record" in err and err.count("\n") == 1
+
+
+def test_an_interrupt_in_the_held_out_comparison_exits_130_and_the_study_resumes(tmp_path, specs, capsys,
+                                                                               monkeypatch):
+    train, holdout = specs
+    out = tmp_path / "out"
+    common = ["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--batch", "1"]
+
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(tune, "compare_on", interrupted)
+        assert tune.main([*common, "--trials", "2"]) == 130
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1] == "wmr_tune: interrupted; the same command resumes the study"
+    assert not (out / "report.json").exists()
+    assert tune.main([*common, "--trials", "2"]) == 0
+    assert (out / "report.json").is_file() and len(complete_trials(out)) == 2
+
+
+def test_an_interrupted_trial_is_asked_again_with_the_same_gains(tmp_path, specs, monkeypatch):
+    train, holdout = specs
+    out = tmp_path / "out"
+    common = ["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--batch", "1"]
+
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(tune, "evaluate_gains", interrupted)
+        assert tune.main([*common, "--trials", "1"]) == 130
+    assert tune.main([*common, "--trials", "1"]) == 0
+    complete = complete_trials(out)
+    space = tune.CONSTRAINED_SPACE
+    start = {n: tune._clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space}
+    assert [t.params for t in complete] == [start]
+
+
+def test_cmaes_starts_from_the_consistent_preset_without_a_warning(recwarn):
+    tune._sampler("cmaes", 3, tune.CONSTRAINED_SPACE)
+    assert not [w for w in recwarn if issubclass(w.category, FutureWarning)]

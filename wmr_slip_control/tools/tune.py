@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import math
 import sys
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,7 +39,7 @@ from ..params.scenario import config_dir
 from ..params.spec import ParameterError
 from .backends import BACKENDS, BackendError, Row, open_backend
 from .sweep import Progress
-from .sweep_spec import SpecError, SweepSpec, load_spec
+from .sweep_spec import GAIN_PREFIX, SpecError, SweepSpec, load_spec
 
 SAMPLERS = ("tpe", "cmaes", "nsga2")
 OBJECTIVES = ("adjust", "rmse", "chattering", "saturation")
@@ -59,6 +61,7 @@ UNCONSTRAINED_SPACE = {**CONSTRAINED_SPACE, "lambda1": (0.1, 4.0, False), "lambd
                        "B": (0.05, 2.0, False)}
 FLOOR = {name: floor for name, _unit, floor in TRACKING_VARIABLES}
 STUDY_NAME = "wmr_tune"
+JOURNAL = "study.journal"
 
 
 class TuneError(ValueError):
@@ -188,11 +191,24 @@ def with_gains(scenario: Scenario, gains: GainSet) -> Scenario:
 
 def load_cases(path: Path) -> tuple[SweepSpec, list[Scenario]]:
     spec = load_spec(path)
+    swept = [a.path for a in spec.axes if a.node == "tracker" and a.name.startswith(GAIN_PREFIX)]
+    if swept:
+        raise TuneError(f"{path}: {swept[0]} is swept, but every trial and candidate sets the gains itself, so the "
+                        "cases would repeat; remove it")
     cases = [spec.scenario(run) for run in range(spec.total)]
     kinds = {case.controller.kind for case in cases}
     if kinds != {"sliding_mode"}:
         raise TuneError(f"{path}: the cases must use the sliding-mode tracker, not {', '.join(sorted(kinds))}")
     return spec, cases
+
+
+def cases_fingerprint(cases: Sequence[Scenario]) -> str:
+    """Changes with anything in the cases that changes a trial's cost, whatever file or base
+    scenario they came from; not with their names, their order (the cost is a mean) or their
+    gains (each trial sets its own)."""
+    neutral = sorted(repr(with_gains(dataclasses.replace(case, name=""), GAIN_PRESETS["consistent"]))
+                     for case in cases)
+    return hashlib.sha256("\n".join(neutral).encode()).hexdigest()[:16]
 
 
 def evaluate_gains(backend: Any, cases: Sequence[Scenario], gain_sets: Sequence[GainSet]) -> list[list[Row]]:
@@ -207,45 +223,121 @@ def evaluate_gains(backend: Any, cases: Sequence[Scenario], gain_sets: Sequence[
 
 # ----------------------------------------------------------------------------- study
 
-def _sampler(name: str, seed: int, space: Mapping[str, tuple[float, float, bool]]) -> Any:
+def _sampler(name: str, seed: int, space: Mapping[str, Sequence[float]]) -> Any:
     import optuna
 
     if name == "tpe":
         return optuna.samplers.TPESampler(seed=seed, multivariate=True)
     if name == "cmaes":
         start = {n: _clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space}
-        return optuna.samplers.CmaEsSampler(x0=start, seed=seed, warn_independent_sampling=False)
+        with warnings.catch_warnings():
+            # Optuna 4.9 deprecated x0 without a replacement (removal planned for 6.0; setup.py pins
+            # 5.1). Starting from the consistent preset is what docs/tuning.md §7 measured; the
+            # default start, the middle of the space, would be another search.
+            warnings.filterwarnings("ignore", message="`x0` has been deprecated", category=FutureWarning)
+            return optuna.samplers.CmaEsSampler(x0=start, seed=seed, warn_independent_sampling=False)
     return optuna.samplers.NSGAIISampler(seed=seed, population_size=8)
 
 
-def _clip(value: float, bounds: tuple[float, float, bool]) -> float:
+def _clip(value: float, bounds: Sequence[float]) -> float:
     return min(max(value, bounds[0]), bounds[1])
 
 
-def open_study(directory: Path, sampler: str, seed: int, objectives: Sequence[str],
-               space: Mapping[str, tuple[float, float, bool]]) -> Any:
+def _as_stored(value: Any) -> Any:
+    """``value`` as the journal gives it back (tuples become lists)."""
+    return json.loads(json.dumps(value))
+
+
+def study_settings(sampler: str, seed: int, objectives: Sequence[str], space: Mapping[str, tuple[float, float, bool]],
+                   weights: Mapping[str, float], train: Sequence[Scenario]) -> dict[str, Any]:
+    """Everything a stored trial's gains and cost depend on: a study resumes only with the same.
+    The weights count for NSGA-II too, whose reported trial they pick."""
+    return _as_stored({"sampler": sampler, "seed": seed, "objectives": list(objectives), "space": dict(space),
+                       "weights": dict(weights), "train": cases_fingerprint(train)})
+
+
+def _differences(stored: Mapping[str, Any], settings: Mapping[str, Any]) -> list[str]:
+    """The stored study's settings that differ from ``settings``, as the options that gave them."""
+    shown = {"sampler": lambda v: f"--sampler {v}", "seed": lambda v: f"--seed {v}",
+             "objectives": lambda v: "--objectives " + ",".join(v),
+             "space": lambda v: "--unconstrained" if v == _as_stored(UNCONSTRAINED_SPACE) else "no --unconstrained",
+             "weights": lambda v: "--weights " + ",".join(f"{k}={w:g}" for k, w in v.items()),
+             "train": lambda _v: "other training cases"}
+    differing = [k for k in settings if stored.get(k) != settings[k]]
+    if "sampler" in differing and "objectives" in differing:
+        differing.remove("objectives")  # they follow from the sampler
+    options = {"space": "--unconstrained", "train": "--train"}
+    return [shown[k](stored[k]) if k in stored else f"no record of its {options.get(k, '--' + k)}" for k in differing]
+
+
+def repair_journal(path: Path) -> None:
+    """Drop a torn last line of the journal (a write cut short by a kill): Optuna skips it when
+    reading but would append its next record to it, making a line that no longer parses. Optuna
+    writes every record whole with its newline, and a record depends only on those before it, so
+    the lines before a torn one are a study as it was. A damaged line before the last is not a
+    torn write; it is refused."""
+    try:
+        data = path.read_bytes()
+        end = data.rfind(b"\n") + 1
+        for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
+            try:
+                json.loads(line)
+            except ValueError:
+                raise TuneError(f"{path}: line {number} is not an Optuna journal record; keep the lines before it "
+                                f"(head -n {number - 1}) or choose a new --output") from None
+        if end < len(data):
+            with path.open("r+b") as stream:
+                stream.truncate(end)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise TuneError(f"cannot repair {path}: {exc.strerror}") from exc
+
+
+def open_study(directory: Path, settings: Mapping[str, Any]) -> Any:
+    """The study in ``directory``, new or resumed with the same ``settings`` (:func:`study_settings`)."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    directory.mkdir(parents=True, exist_ok=True)
-    storage = JournalStorage(JournalFileBackend(str(directory / "study.journal")))
-    directions = ["minimize"] * (len(objectives) if sampler == "nsga2" else 1)
-    study = optuna.create_study(storage=storage, study_name=STUDY_NAME, sampler=_sampler(sampler, seed, space),
-                                directions=directions, load_if_exists=True)
-    settings = {"sampler": sampler, "seed": seed, "objectives": list(objectives), "space": dict(space)}
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise TuneError(f"--output {directory} exists and is not a directory") from None
+    except OSError as exc:
+        raise TuneError(f"cannot create --output {directory}: {exc.strerror}") from exc
+    path = directory / JOURNAL
+    repair_journal(path)
+    sampler, space = settings["sampler"], settings["space"]
+    directions = ["minimize"] * (len(settings["objectives"]) if sampler == "nsga2" else 1)
+    try:
+        study = optuna.create_study(storage=JournalStorage(JournalFileBackend(str(path))), study_name=STUDY_NAME,
+                                    directions=directions, load_if_exists=True)
+    except OSError as exc:
+        raise TuneError(f"cannot write {path}: {exc.strerror}") from exc
     stored = study.user_attrs.get("settings")
     if stored is None:
-        study.set_user_attr("settings", json.loads(json.dumps(settings)))
+        study.set_user_attr("settings", dict(settings))
+    elif stored != settings:
+        raise TuneError(f"{directory} holds a study with other settings ({'; '.join(_differences(stored, settings))}); "
+                        "resume it with those or choose a new --output")
+    made = len(study.get_trials(deepcopy=False))
+    # The seed alone would give a resumed session the random draws of the session before it
+    # again, repeating its trials; it moves on by the trials already made.
+    study.sampler = _sampler(sampler, settings["seed"] + made, space)
+    if not made:
         # The consistent preset (clipped into the space) is the first trial: the tuned gains are
-        # never worse on the training cases than where one would start by hand.
+        # never worse on the training cases than where one would start by hand. Enqueued once the
+        # settings are stored, so that an interrupt between the two cannot lose it.
         study.enqueue_trial({n: _clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space})
-    elif stored != json.loads(json.dumps(settings)):
-        raise TuneError(f"{directory} holds a study with other settings ({stored['sampler']}, seed "
-                        f"{stored['seed']}, objectives {','.join(stored['objectives'])}); choose a new --output")
-    # Trials asked but never told (an interrupt) are marked failed; their gains are asked again.
+    # Trials asked but never told (an interrupt, a kill) are marked failed and their gains asked
+    # again: Optuna would sample new ones, and the consistent preset could be lost. Enqueued
+    # before the failure is told, so that an interrupt in between repeats them, never loses them.
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        gains = trial.system_attrs.get("fixed_params") or trial.params
+        if gains:
+            study.enqueue_trial(gains)
         study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
     return study
 
@@ -255,8 +347,8 @@ def suggest(trial: Any, space: Mapping[str, tuple[float, float, bool]]) -> GainS
 
 
 def run_study(study: Any, backend: Any, cases: Sequence[Scenario], trials: int, batch: int,
-              objectives: Sequence[str], weights: Mapping[str, float], multi: bool, stream: Any) -> bool:
-    """Ask, evaluate and tell until ``trials`` trials are complete; False when interrupted."""
+              objectives: Sequence[str], weights: Mapping[str, float], multi: bool, stream: Any) -> None:
+    """Ask, evaluate and tell until ``trials`` trials are complete."""
     import optuna
 
     space = study.user_attrs["settings"]["space"]
@@ -275,11 +367,8 @@ def run_study(study: Any, backend: Any, cases: Sequence[Scenario], trials: int, 
                 study.tell(trial, [values[n] for n in objectives] if multi else scalar_cost(values, weights))
             complete += len(asked)
             progress.update(len(asked))
-    except KeyboardInterrupt:
-        return False
     finally:
         progress.close()
-    return True
 
 
 def best_trial(study: Any, weights: Mapping[str, float]) -> Any:
@@ -436,7 +525,15 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    try:
+        return _tune(parser().parse_args(argv))
+    except KeyboardInterrupt:
+        # The journal holds every trial told; open_study asks again the ones that were running.
+        print("wmr_tune: interrupted; the same command resumes the study", file=sys.stderr)
+        return 130
+
+
+def _tune(args: argparse.Namespace) -> int:
     sweeps = config_dir() / "sweeps"
     args.holdout = args.holdout or [sweeps / "tune_holdout.yaml", sweeps / "tune_paper.yaml"]
     try:
@@ -452,7 +549,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         holdouts = {str(path): load_cases(path) for path in args.holdout}
         space = UNCONSTRAINED_SPACE if args.unconstrained else CONSTRAINED_SPACE
         multi = args.sampler == "nsga2"
-        study = open_study(args.output, args.sampler, args.seed, objectives if multi else ["cost"], space)
+        study = open_study(args.output, study_settings(args.sampler, args.seed, objectives if multi else ["cost"],
+                                                       space, weights, train))
     except (TuneError, SpecError, ParameterError) as exc:
         print(f"wmr_tune: {exc}", file=sys.stderr)
         return 2
@@ -462,15 +560,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"wmr_tune: {exc}", file=sys.stderr)
         return 2
     try:
-        finished = run_study(study, backend, train, args.trials, args.batch, objectives, weights, multi, sys.stderr)
-        if not finished:
-            print("wmr_tune: interrupted; the same command resumes the study", file=sys.stderr)
-            return 130
+        run_study(study, backend, train, args.trials, args.batch, objectives, weights, multi, sys.stderr)
         best = best_trial(study, weights)
         gains = GainSet(**{name: best.params[name] for name in GAIN_NAMES})
         law = train[0].controller.reaching_law
         candidates = {"tuned": gains, **GAIN_PRESETS}
-        results = {name: compare_on(backend, cases, candidates) for name, (_spec, cases) in holdouts.items()}
+        results = {}
+        for name, (_spec, cases) in holdouts.items():
+            print(f"wmr_tune: {', '.join(candidates)} on the {len(cases)} held-out cases of {name}", file=sys.stderr,
+                  flush=True)
+            results[name] = compare_on(backend, cases, candidates)
         presets_on_train = {label: mean_objectives(rows) for label, rows in
                             zip(GAIN_PRESETS, evaluate_gains(backend, train, list(GAIN_PRESETS.values())))}
     finally:
