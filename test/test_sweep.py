@@ -48,6 +48,8 @@ def small_spec(tmp_path: Path) -> Path:
     ({"tracker.gains.mu21": {"normal": [1.0, 0.0]}}, "standard deviation must be > 0"),
     ({"tracker.controller": {"uniform": [0, 1]}}, "needs a numeric parameter"),
     ({"skid_steer_sim.noise.seed": {"normal": [3, 1]}}, "needs a float parameter"),
+    ({"skid_steer_sim.noise.seed": {"uniform": [0.5, 0.9]}}, "noise.seed is an integer; expected integer bounds"),
+    ({"skid_steer_sim.noise.seed": {"lhs": [0, 9.5]}}, "expected integer bounds"),
     ({"tracker.min_traction": {"values": [0.5, 2.0]}}, "tracker.min_traction: value 2.0: must be"),
     ({"tracker.gains.B": {"uniform": [-1.0, 0.5]}}, "tracker.gains.B: draw"),
     ({"tracker.gains.mu21": {"values": []}}, "non-empty list"),
@@ -417,3 +419,54 @@ def test_a_sweep_whose_runs_all_diverge_lists_them_and_why(tmp_path):
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "- diverged: 2; some command at a limit: 0" in summary
     assert "## Diverged runs" in summary and summary.count("| diverged at t=") == 2
+
+
+@pytest.mark.parametrize(("address", "expected"), [
+    ("127.0.0.1:6379", ("127.0.0.1", 6379)), ("ray://head.example:10001", ("head.example", 10001)),
+    ("[::1]:6379", ("::1", 6379)), ("head.example", ("head.example", None)), ("::1", ("::1", None)),
+])
+def test_ray_addresses_are_split_into_host_and_port(address, expected):
+    assert backends._host_port(address) == expected
+
+
+def test_loopback_ray_addresses_are_recognised():
+    assert backends._is_loopback("127.0.0.1:6379") and backends._is_loopback("ray://localhost:10001")
+    assert backends._is_loopback("[::1]:6379") and not backends._is_loopback("10.0.0.5:6379")
+
+
+def test_a_ray_address_where_nothing_listens_is_refused_at_once_in_one_line(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as probe:  # a loopback port that was free a moment ago
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    assert sweep.main([str(small_spec(tmp_path)), "--output", str(tmp_path / "out"), "--backend", "ray",
+                       "--address", f"127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot reach Ray at 127.0.0.1:{port}: Connection refused" in err
+    assert "Traceback" not in err and "wmr_sweep: --address" not in err
+    with pytest.raises(backends.BackendError, match="expected host:port"):
+        backends.check_reachable("head-without-port")
+
+
+def test_sigterm_stops_a_sweep_like_ctrl_c_keeping_its_runs_and_tables(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = write_spec(tmp_path, runs=2000, parameters={"skid_steer_sim.initial_pose.yaw": {"uniform": [1.0, 3.0]}})
+    out = tmp_path / "out"
+    sweeping = subprocess.Popen([sys.executable, "-m", "wmr_slip_control.tools.sweep", str(spec), "--output",
+                                 str(out), "--chunk-size", "1"], stderr=subprocess.PIPE, text=True)
+    rows = out / sweep.ROWS_FILE
+    deadline = time.monotonic() + 300  # waits for the first run, not for a speed
+    while not (rows.is_file() and rows.stat().st_size) and sweeping.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(sweeping.pid, signal.SIGTERM)
+    _out, err = sweeping.communicate(timeout=300)
+    assert sweeping.returncode == 130, err
+    assert "Traceback" not in err and "the same command resumes" in err.splitlines()[-1]
+    kept = _rows(out)
+    assert 1 <= len(kept) < 2000 and (out / "results.parquet").is_file() and (out / "summary.md").is_file()

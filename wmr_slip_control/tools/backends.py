@@ -20,10 +20,13 @@ metrics of :func:`~..core.evaluation.evaluate_run`, the evaluation ``wmr_evaluat
 
 from __future__ import annotations
 
+import contextlib
+import ipaddress
 import multiprocessing
 import os
 import re
 import signal
+import socket
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Protocol
@@ -41,6 +44,8 @@ Row = dict[str, Any]
 IN_FLIGHT_PER_WORKER = 2
 """Chunks queued per worker: enough to keep it busy, few enough that an interrupt loses little."""
 LOOPBACK = "127.0.0.1"
+REACH_TIMEOUT = 5.0
+"""Seconds to wait for a TCP connection to a Ray ``--address``: Ray itself retries for minutes."""
 
 
 class BackendError(RuntimeError):
@@ -139,6 +144,49 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[list[int]]:
+    """SIGINT and SIGTERM wait until the block ends, then show in the yielded list: an interrupt
+    inside ``ray.init`` leaves the processes it had started running, out of ``ray.shutdown``'s reach."""
+    held: list[int] = []
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, lambda signum, _frame: held.append(signum)) for sig in signals}
+    try:
+        yield held
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def _ray_keeps_sigterm_handler(ray: Any) -> Iterator[None]:
+    """``ray.init`` first installs a SIGTERM handler that exits at once, which would undo
+    :func:`_interrupts_held` for SIGTERM; its hook (Ray 2.x, private) is a no-op meanwhile."""
+    utils = getattr(getattr(ray, "_private", None), "utils", None)
+    if not hasattr(utils, "set_sigterm_handler"):
+        yield
+        return
+    original = utils.set_sigterm_handler
+    utils.set_sigterm_handler = lambda _handler: None
+    try:
+        yield
+    finally:
+        utils.set_sigterm_handler = original
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a kill, a scheduler's stop) stops like Ctrl-C: finished work kept, one line."""
+    def interrupted(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupted)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 class ProcessBackend:
     def __init__(self, workers: int) -> None:
         self.workers = workers
@@ -163,15 +211,21 @@ class ProcessBackend:
 
 class RayBackend:
     """Chunks as Ray tasks. Without an address, a local instance that listens and connects on
-    127.0.0.1 only, without dashboard or usage reporting."""
+    127.0.0.1 only, without dashboard or usage reporting; with a loopback address, a driver that
+    stays on loopback too."""
 
-    def __init__(self, workers: int, address: str | None) -> None:
+    def __init__(self, workers: int | None, address: str | None) -> None:
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-        if address is None:
+        # Ray's crash handler also prints a stack dump for a SIGTERM, which stops a sweep cleanly.
+        os.environ.setdefault("RAY_DISABLE_FAILURE_SIGNAL_HANDLER", "1")
+        loopback = address is None or _is_loopback(address)
+        if loopback:
             # Ray otherwise replaces a loopback node address by the machine's outward IP and
             # listens on every interface; this switch keeps the whole instance on loopback. It
             # is read when Ray is imported.
             os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+        if address is not None:
+            check_reachable(address)
         try:
             import ray
         except ImportError as exc:
@@ -181,19 +235,26 @@ class RayBackend:
         if self._started:
             options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                        "logging_level": "WARNING"}
+            if loopback:
+                options["_node_ip_address"] = LOOPBACK
             if address is None:
-                options.update(num_cpus=workers, _node_ip_address=LOOPBACK)
+                options["num_cpus"] = workers or os.cpu_count() or 1
             try:
-                # "local" starts a new instance even where RAY_ADDRESS names a cluster.
-                ray.init(address=address or "local", **options)
+                with _interrupts_held() as held, _ray_keeps_sigterm_handler(ray):
+                    # "local" starts a new instance even where RAY_ADDRESS names a cluster.
+                    ray.init(address=address or "local", **options)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise BackendError(f"cannot start or reach Ray at {address or 'a local instance'}: "
                                    f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from exc
-        if address is None and ray.util.get_node_ip_address() != LOOPBACK:
+            if held:
+                ray.shutdown()
+                raise KeyboardInterrupt
+        if loopback and ray.util.get_node_ip_address() != LOOPBACK:
             self.close()
-            raise BackendError("the local Ray instance did not bind to 127.0.0.1; was Ray imported before "
+            raise BackendError("the Ray driver did not bind to 127.0.0.1; was Ray imported before "
                                "the backend was opened?")
-        self.workers = workers if address is None else max(1, int(ray.cluster_resources().get("CPU", workers)))
+        # On a cluster, --workers caps the chunks in flight; without it, the cluster's CPUs do.
+        self.workers = max(1, workers or int(ray.cluster_resources().get("CPU", 1)))
         self._task = ray.remote(run_chunk)
 
     def imap(self, chunks: Iterable[list[RunItem]]) -> Iterator[list[Row]]:
@@ -213,6 +274,42 @@ class RayBackend:
             self._ray.shutdown()
 
 
+def _host_port(address: str) -> tuple[str, int | None]:
+    """The host and port of a Ray address (``host:port``, ``ray://host:port``, ``[v6]:port``)."""
+    rest = address.split("://", 1)[-1].rstrip("/")
+    if rest.startswith("["):
+        host, _, port = rest[1:].partition("]")
+        port = port.lstrip(":")
+    else:
+        host, _, port = rest.rpartition(":") if rest.count(":") == 1 else (rest, "", "")
+    return host, int(port) if port.isdigit() else None
+
+
+def _is_loopback(address: str) -> bool:
+    host, _port = _host_port(address)
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_reachable(address: str) -> None:
+    """Refuse in one line an address where nothing listens: ``ray.init`` would wait for minutes.
+    ``auto`` (the cluster this machine belongs to) is left to Ray."""
+    if address == "auto":
+        return
+    host, port = _host_port(address)
+    if not host or port is None:
+        raise BackendError(f"--address {address}: expected host:port or ray://host:port, or auto")
+    try:
+        socket.create_connection((host, port), timeout=REACH_TIMEOUT).close()
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else exc.strerror or type(exc).__name__
+        raise BackendError(f"cannot reach Ray at {address}: {reason}") from None
+
+
 def open_backend(kind: str, workers: int | None = None, address: str | None = None) -> Backend:
     """A backend by name; ``workers`` defaults to the CPU count (the cluster's for Ray with an address)."""
     count = max(1, workers or os.cpu_count() or 1)
@@ -221,7 +318,7 @@ def open_backend(kind: str, workers: int | None = None, address: str | None = No
     if kind == "process":
         return ProcessBackend(count)
     if kind == "ray":
-        return RayBackend(count, address)
+        return RayBackend(workers, address)
     raise BackendError(f"unknown backend {kind!r}; expected one of {', '.join(BACKENDS)}")
 
 

@@ -6,8 +6,8 @@ evaluated like ``wmr_evaluate`` evaluates a bag. ``DIR`` gets ``results.csv`` an
 ``results.parquet`` (one row per run), ``summary.md`` and ``figures/``.
 
 Finished runs are appended to ``DIR/rows.jsonl`` as they come, so an interrupt (Ctrl-C) keeps
-them and the same command resumes where it stopped. ``--export-run K`` writes run K as a
-scenario file (``DIR/runs/run_K.yaml``) for ``wmr_bringup`` or ``wmr_paper --scenario``.
+them and the same command resumes where it stopped; SIGTERM stops it the same way. ``--export-run
+K`` writes run K as a scenario file (``DIR/runs/run_K.yaml``) that ``wmr_bringup`` runs as swept.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TextIO
 
-from .backends import BACKENDS, BackendError, Row, RunItem, chunked, open_backend
+from .backends import BACKENDS, BackendError, Row, RunItem, chunked, open_backend, sigterm_as_interrupt
 from .sweep_spec import SpecError, SweepSpec, export_run, load_spec
 
 ROWS_FILE = "rows.jsonl"
@@ -160,7 +160,10 @@ def execute(spec: SweepSpec, store: SweepStore, backend_name: str, workers: int 
     todo = [run for run in range(spec.total) if run not in store.rows]
     if not todo:
         return True
-    backend = open_backend(backend_name, workers, address)
+    try:
+        backend = open_backend(backend_name, workers, address)
+    except KeyboardInterrupt:
+        return False
     progress = Progress(spec.total, spec.total - len(todo), stream)
     try:
         size = chunk_size or default_chunk_size(len(todo), backend.workers)
@@ -188,7 +191,16 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    try:
+        with sigterm_as_interrupt():
+            return _sweep(parser().parse_args(argv))
+    except KeyboardInterrupt:
+        # Outside the runs (reading the spec, writing the tables): the rows stored are whole.
+        print("wmr_sweep: interrupted; the same command resumes", file=sys.stderr)
+        return 130
+
+
+def _sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1 or args.chunk_size is not None and args.chunk_size < 1:
         print("wmr_sweep: --workers and --chunk-size must be at least 1", file=sys.stderr)
         return 2

@@ -144,7 +144,8 @@ def summary_lines(spec: SweepSpec, rows: Sequence[Row], columns: Sequence[str], 
                          + f" | {_number(row.get(metric)):.4g} | {row.get('failure') or 'no'} |")
         if worst:
             lines += ["", f"Look at one: `wmr_sweep {spec.source} --output {directory} --export-run "
-                      f"{worst[0]['run']}`, then `wmr_bringup {directory}/runs/run_{worst[0]['run']}.yaml`."]
+                      f"{worst[0]['run']}`, then `wmr_bringup {directory}/runs/run_{worst[0]['run']}.yaml "
+                      "--output BAG` and `wmr_evaluate BAG`."]
     if figures:
         lines += ["", "Figures: " + ", ".join(f"[{p.name}](figures/{p.name})" for p in figures)]
     return lines

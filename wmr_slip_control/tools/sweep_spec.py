@@ -6,7 +6,7 @@ A spec is a YAML file (docs/sweeps.md)::
     runs: 40                      # random draws, made once and shared by every grid point
     seed: 11
     overrides:                    # fixed values of every run (optional)
-      skid_steer_sim.duration: 8.0
+      skid_steer_sim.duration: 25.0  # past the paper circle's slip onset at 20 s
     parameters:                   # node.parameter path -> how it varies
       skid_steer_sim.initial_pose.yaw: {uniform: [1.0, 3.0]}
       tracker.slip_compensation: {values: [true, false]}     # a grid axis
@@ -298,6 +298,9 @@ def _axis(path: str, value: Any) -> Axis:
         raise SpecError(f"{path}: loguniform: low must be > 0, got {args[0]!r}")
     if distribution == "loguniform" and spec.kind.startswith("int"):
         raise SpecError(f"{path}: loguniform needs a float parameter")
+    if spec.kind.startswith("int") and not (a.is_integer() and b.is_integer()):
+        # Rounding bounds such as [0.5, 0.9] would give draws outside them, or none at all.
+        raise SpecError(f"{path}: {distribution}: {name} is an integer; expected integer bounds, got {args!r}")
     return Axis(path, node, name, distribution, (a, b))
 
 
@@ -366,7 +369,7 @@ def export_run(spec: SweepSpec, run: int, path: Path) -> Path:
     document = {name: {"ros__parameters": _nested(values)} for name, values in sections.items()}
     header = [f"# Run {run} of the sweep {spec.source} (base {spec.base.stem}, seed {spec.seed}).",
               "# Swept: " + ", ".join(f"{k} = {v!r}" for k, v in spec.run_parameters(run).items()),
-              f"# Rerun: wmr_bringup {path}"]
+              f"# Rerun: wmr_bringup {path} --output BAG, then wmr_evaluate BAG"]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(header) + "\n" + yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
     return path

@@ -37,7 +37,7 @@ from ..core.simulator import Scenario
 from ..core.tracker import sideslip_reference, tracking_error
 from ..params.scenario import config_dir
 from ..params.spec import ParameterError
-from .backends import BACKENDS, BackendError, Row, open_backend
+from .backends import BACKENDS, BackendError, Row, open_backend, sigterm_as_interrupt
 from .sweep import Progress
 from .sweep_spec import GAIN_PREFIX, SpecError, SweepSpec, load_spec
 
@@ -526,7 +526,8 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
-        return _tune(parser().parse_args(argv))
+        with sigterm_as_interrupt():
+            return _tune(parser().parse_args(argv))
     except KeyboardInterrupt:
         # The journal holds every trial told; open_study asks again the ones that were running.
         print("wmr_tune: interrupted; the same command resumes the study", file=sys.stderr)
