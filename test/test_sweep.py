@@ -470,3 +470,23 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_keeping_its_runs_and_tables(tmp_path)
     assert "Traceback" not in err and "the same command resumes" in err.splitlines()[-1]
     kept = _rows(out)
     assert 1 <= len(kept) < 2000 and (out / "results.parquet").is_file() and (out / "summary.md").is_file()
+
+
+@pytest.mark.parametrize(("columns", "bar"), [(0, False), (80, True)])
+def test_progress_draws_a_bar_only_on_a_terminal_with_a_width(columns, bar):
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, columns, 0, 0))
+    with os.fdopen(follower, "w") as terminal:
+        progress = sweep.Progress(3, 0, terminal)
+        progress.update(3)
+        progress.close()
+        terminal.flush()
+        written = os.read(leader, 4096).decode()
+    os.close(leader)
+    assert ("100%|" in written) == bar and ("3/3 runs (" in written) != bar and "3/3" in written

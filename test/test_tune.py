@@ -221,37 +221,36 @@ def test_a_torn_last_journal_line_is_dropped_and_a_damaged_one_before_it_refused
     assert "line 2 is not an Optuna journal record" in err and err.count("\n") == 1
 
 
-def test_an_interrupt_in_the_held_out_comparison_exits_130_and_the_study_resumes(tmp_path, specs, capsys,
-                                                                               monkeypatch):
+def interrupted_in(step: str, tmp_path: Path, specs, monkeypatch, trials: int) -> tuple[Path, list[str]]:
+    """A study of ``trials`` trials, interrupted (exit 130) where ``step`` is first called; its
+    output directory and the arguments that resume it."""
     train, holdout = specs
     out = tmp_path / "out"
-    common = ["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--batch", "1"]
+    common = ["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--batch", "1",
+              "--trials", str(trials)]
 
     def interrupted(*_args, **_kwargs):
         raise KeyboardInterrupt
 
     with monkeypatch.context() as patch:
-        patch.setattr(tune, "compare_on", interrupted)
-        assert tune.main([*common, "--trials", "2"]) == 130
+        patch.setattr(tune, step, interrupted)
+        assert tune.main(common) == 130
+    return out, common
+
+
+def test_an_interrupt_in_the_held_out_comparison_exits_130_and_the_study_resumes(tmp_path, specs, capsys,
+                                                                               monkeypatch):
+    out, common = interrupted_in("compare_on", tmp_path, specs, monkeypatch, trials=2)
     err = capsys.readouterr().err
     assert err.splitlines()[-1] == "wmr_tune: interrupted; the same command resumes the study"
     assert not (out / "report.json").exists()
-    assert tune.main([*common, "--trials", "2"]) == 0
+    assert tune.main(common) == 0
     assert (out / "report.json").is_file() and len(complete_trials(out)) == 2
 
 
 def test_an_interrupted_trial_is_asked_again_with_the_same_gains(tmp_path, specs, monkeypatch):
-    train, holdout = specs
-    out = tmp_path / "out"
-    common = ["--output", str(out), "--train", str(train), "--holdout", str(holdout), "--batch", "1"]
-
-    def interrupted(*_args, **_kwargs):
-        raise KeyboardInterrupt
-
-    with monkeypatch.context() as patch:
-        patch.setattr(tune, "evaluate_gains", interrupted)
-        assert tune.main([*common, "--trials", "1"]) == 130
-    assert tune.main([*common, "--trials", "1"]) == 0
+    out, common = interrupted_in("evaluate_gains", tmp_path, specs, monkeypatch, trials=1)
+    assert tune.main(common) == 0
     complete = complete_trials(out)
     space = tune.CONSTRAINED_SPACE
     start = {n: tune._clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space}

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Iterable, Iterator, Sequence
@@ -112,7 +113,7 @@ class Progress:
         self._started_at = done
         self._last_line = 0.0
         self._bar = None
-        if stream.isatty():
+        if _terminal_columns(stream) > 0:
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, initial=done, unit=label[:-1] if label.endswith("s") else label,
@@ -135,6 +136,15 @@ class Progress:
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
+
+
+def _terminal_columns(stream: TextIO) -> int:
+    """The width of the terminal ``stream`` writes to; 0 when it is none (a pipe, a file) or has
+    no width (a pseudo-terminal nobody sized, as in some CI runners), where a bar cannot be drawn."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns if stream.isatty() else 0
+    except (OSError, ValueError):
+        return 0
 
 
 def default_chunk_size(todo: int, workers: int) -> int:
