@@ -194,7 +194,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output", type=Path, required=True, help="results directory; an existing one is resumed")
     p.add_argument("--backend", choices=BACKENDS, default="local")
     p.add_argument("--address", help="Ray cluster address (ray backend; default: a local instance on loopback)")
-    p.add_argument("--workers", type=int, help="processes or Ray CPUs (default: the CPU count)")
+    p.add_argument("--workers", type=int, help="processes, or a local Ray instance's CPUs (default: the CPU "
+                   "count); with --address, caps the chunks in flight (default: the cluster's CPUs)")
     p.add_argument("--chunk-size", type=int, help="runs per task (default: from the run and worker counts)")
     p.add_argument("--export-run", type=int, metavar="K", help="write run K as DIR/runs/run_K.yaml and exit")
     return p

@@ -520,7 +520,7 @@ def parser() -> argparse.ArgumentParser:
                    help="search lambda in [0.1, 4] and B in [0.05, 2] too (the report names broken constraints)")
     p.add_argument("--backend", choices=BACKENDS, default="local")
     p.add_argument("--address", help="Ray cluster address (ray backend)")
-    p.add_argument("--workers", type=int)
+    p.add_argument("--workers", type=int, help="as wmr_sweep's --workers")
     return p
 
 
