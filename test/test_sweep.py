@@ -490,3 +490,38 @@ def test_progress_draws_a_bar_only_on_a_terminal_with_a_width(columns, bar):
         written = os.read(leader, 4096).decode()
     os.close(leader)
     assert ("100%|" in written) == bar and ("3/3 runs (" in written) != bar and "3/3" in written
+
+
+def test_a_sweep_on_a_ray_cluster_at_a_loopback_address_gives_the_local_rows(tmp_path):
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    spec = small_spec(tmp_path)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    # A head as docs/sweeps.md §4 starts one, on loopback (the switch the local instance also sets).
+    head = subprocess.Popen(
+        [str(Path(sys.executable).with_name("ray")), "start", "--head", "--node-ip-address", "127.0.0.1", "--port",
+         str(port), "--include-dashboard", "false", "--num-cpus", "2", "--disable-usage-stats", "--block"],
+        env={**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"},
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300  # waits for the head, not for a speed
+        while head.poll() is None and time.monotonic() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+                break
+            except OSError:
+                time.sleep(0.2)
+        assert head.poll() is None, "ray start --head failed"
+        assert sweep.main([str(spec), "--output", str(tmp_path / "cluster"), "--backend", "ray", "--address",
+                           f"127.0.0.1:{port}", "--chunk-size", "1"]) == 0
+    finally:
+        head.terminate()
+        head.wait(timeout=120)
+    assert sweep.main([str(spec), "--output", str(tmp_path / "local"), "--chunk-size", "1"]) == 0
+    assert _rows(tmp_path / "cluster") == _rows(tmp_path / "local")

@@ -218,7 +218,8 @@ class RayBackend:
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         # Ray's crash handler also prints a stack dump for a SIGTERM, which stops a sweep cleanly.
         os.environ.setdefault("RAY_DISABLE_FAILURE_SIGNAL_HANDLER", "1")
-        loopback = address is None or _is_loopback(address)
+        # A Ray Client address (ray://) starts no node here: nothing to keep on loopback.
+        loopback = address is None or "://" not in address and _is_loopback(address)
         if loopback:
             # Ray otherwise replaces a loopback node address by the machine's outward IP and
             # listens on every interface; this switch keeps the whole instance on loopback. It
