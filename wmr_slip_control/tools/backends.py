@@ -174,19 +174,6 @@ def _ray_keeps_sigterm_handler(ray: Any) -> Iterator[None]:
         utils.set_sigterm_handler = original
 
 
-@contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM (a kill, a scheduler's stop) stops like Ctrl-C: finished work kept, one line."""
-    def interrupted(_signum: int, _frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupted)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 class ProcessBackend:
     def __init__(self, workers: int) -> None:
         self.workers = workers
@@ -215,6 +202,8 @@ class RayBackend:
     stays on loopback too."""
 
     def __init__(self, workers: int | None, address: str | None) -> None:
+        """``workers``: the local instance's CPUs; with ``address``, the chunks in flight (None:
+        the cluster's CPUs)."""
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         # Ray's crash handler also prints a stack dump for a SIGTERM, which stops a sweep cleanly.
         os.environ.setdefault("RAY_DISABLE_FAILURE_SIGNAL_HANDLER", "1")
@@ -239,7 +228,7 @@ class RayBackend:
             if loopback:
                 options["_node_ip_address"] = LOOPBACK
             if address is None:
-                options["num_cpus"] = workers or os.cpu_count() or 1
+                options["num_cpus"] = workers
             try:
                 with _interrupts_held() as held, _ray_keeps_sigterm_handler(ray):
                     # "local" starts a new instance even where RAY_ADDRESS names a cluster.
@@ -319,7 +308,7 @@ def open_backend(kind: str, workers: int | None = None, address: str | None = No
     if kind == "process":
         return ProcessBackend(count)
     if kind == "ray":
-        return RayBackend(workers, address)
+        return RayBackend(workers if address else count, address)
     raise BackendError(f"unknown backend {kind!r}; expected one of {', '.join(BACKENDS)}")
 
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -42,6 +41,7 @@ from ..bag.contract import CONTRACT_TYPES
 from ..bag.reader import BagReadError, Deserializer, MessageDecodeError, read_bag
 from ..core.timebase import NS_PER_S
 from ..messages import message_class_of
+from .interrupts import sigterm_as_interrupt
 from .replay_timeline import Timing
 
 PROG = "wmr_replay"
@@ -301,21 +301,17 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-
-    def interrupted(_signum: int, _frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupted)
     try:
-        from rclpy.utilities import remove_ros_args
+        with sigterm_as_interrupt():
+            from rclpy.utilities import remove_ros_args
 
-        own, ros = split_ros_args(argv)
-        try:
-            remove_ros_args([PROG, *ros])
-        except Exception as exc:  # noqa: BLE001 - rcl's parse error of malformed --ros-args
-            raise ReplayError(str(exc).split(", at ")[0].splitlines()[0]) from None
-        args = parser().parse_args(own)
-        plan = load(args)
+            own, ros = split_ros_args(argv)
+            try:
+                remove_ros_args([PROG, *ros])
+            except Exception as exc:  # noqa: BLE001 - rcl's parse error of malformed --ros-args
+                raise ReplayError(str(exc).split(", at ")[0].splitlines()[0]) from None
+            args = parser().parse_args(own)
+            plan = load(args)
     except (ReplayError, BagReadError) as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return 2
@@ -325,8 +321,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: cannot read {argv[0] if argv else 'the bag'}: {type(exc).__name__}: {exc}".splitlines()[0],
               file=sys.stderr)
         return 2
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     for warning in plan.warnings:
         print(f"{PROG}: warning: {warning}", file=sys.stderr, flush=True)
 

@@ -21,7 +21,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TextIO
 
-from .backends import BACKENDS, BackendError, Row, RunItem, chunked, open_backend, sigterm_as_interrupt
+from .backends import BACKENDS, BackendError, Row, RunItem, chunked, open_backend
+from .interrupts import run_interruptible
 from .sweep_spec import SpecError, SweepSpec, export_run, load_spec
 
 ROWS_FILE = "rows.jsonl"
@@ -202,13 +203,9 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        with sigterm_as_interrupt():
-            return _sweep(parser().parse_args(argv))
-    except KeyboardInterrupt:
-        # Outside the runs (reading the spec, writing the tables): the rows stored are whole.
-        print("wmr_sweep: interrupted; the same command resumes", file=sys.stderr)
-        return 130
+    # An interrupt during the runs is execute's (the tables are written from the finished runs);
+    # one outside them (reading the spec, writing the tables) leaves the stored rows whole.
+    return run_interruptible("wmr_sweep", "the same command resumes", lambda: _sweep(parser().parse_args(argv)))
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -37,7 +37,8 @@ from ..core.simulator import Scenario
 from ..core.tracker import sideslip_reference, tracking_error
 from ..params.scenario import config_dir
 from ..params.spec import ParameterError
-from .backends import BACKENDS, BackendError, Row, open_backend, sigterm_as_interrupt
+from .backends import BACKENDS, BackendError, Row, open_backend
+from .interrupts import run_interruptible
 from .sweep import Progress
 from .sweep_spec import GAIN_PREFIX, SpecError, SweepSpec, load_spec
 
@@ -229,18 +230,22 @@ def _sampler(name: str, seed: int, space: Mapping[str, Sequence[float]]) -> Any:
     if name == "tpe":
         return optuna.samplers.TPESampler(seed=seed, multivariate=True)
     if name == "cmaes":
-        start = {n: _clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space}
         with warnings.catch_warnings():
             # Optuna 4.9 deprecated x0 without a replacement (removal planned for 6.0; setup.py pins
             # 5.1). Starting from the consistent preset is what docs/tuning.md §7 measured; the
             # default start, the middle of the space, would be another search.
             warnings.filterwarnings("ignore", message="`x0` has been deprecated", category=FutureWarning)
-            return optuna.samplers.CmaEsSampler(x0=start, seed=seed, warn_independent_sampling=False)
+            return optuna.samplers.CmaEsSampler(x0=start_gains(space), seed=seed, warn_independent_sampling=False)
     return optuna.samplers.NSGAIISampler(seed=seed, population_size=8)
 
 
 def _clip(value: float, bounds: Sequence[float]) -> float:
     return min(max(value, bounds[0]), bounds[1])
+
+
+def start_gains(space: Mapping[str, Sequence[float]]) -> dict[str, float]:
+    """The consistent preset clipped into ``space``: the first trial, and CMA-ES's mean."""
+    return {n: _clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space}
 
 
 def _as_stored(value: Any) -> Any:
@@ -330,7 +335,7 @@ def open_study(directory: Path, settings: Mapping[str, Any]) -> Any:
         # The consistent preset (clipped into the space) is the first trial: the tuned gains are
         # never worse on the training cases than where one would start by hand. Enqueued once the
         # settings are stored, so that an interrupt between the two cannot lose it.
-        study.enqueue_trial({n: _clip(getattr(GAIN_PRESETS["consistent"], n), space[n]) for n in space})
+        study.enqueue_trial(start_gains(space))
     # Trials asked but never told (an interrupt, a kill) are marked failed and their gains asked
     # again: Optuna would sample new ones, and the consistent preset could be lost. Enqueued
     # before the failure is told, so that an interrupt in between repeats them, never loses them.
@@ -525,13 +530,8 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        with sigterm_as_interrupt():
-            return _tune(parser().parse_args(argv))
-    except KeyboardInterrupt:
-        # The journal holds every trial told; open_study asks again the ones that were running.
-        print("wmr_tune: interrupted; the same command resumes the study", file=sys.stderr)
-        return 130
+    # The journal holds every trial told; open_study asks again the ones that were running.
+    return run_interruptible("wmr_tune", "the same command resumes the study", lambda: _tune(parser().parse_args(argv)))
 
 
 def _tune(args: argparse.Namespace) -> int:
