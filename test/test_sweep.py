@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import csv
+import fcntl
 import itertools
 import json
 import math
+import os
+import pty
 import re
 import shutil
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import termios
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -30,6 +40,13 @@ def write_spec(tmp_path: Path, **document: object) -> Path:
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(body))
     return path
+
+
+def free_loopback_port() -> int:
+    """A loopback TCP port that was free a moment ago."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
 
 
 def small_spec(tmp_path: Path) -> Path:
@@ -435,11 +452,7 @@ def test_loopback_ray_addresses_are_recognised():
 
 
 def test_a_ray_address_where_nothing_listens_is_refused_at_once_in_one_line(tmp_path, capsys):
-    import socket
-
-    with socket.socket() as probe:  # a loopback port that was free a moment ago
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_loopback_port()
     assert sweep.main([str(small_spec(tmp_path)), "--output", str(tmp_path / "out"), "--backend", "ray",
                        "--address", f"127.0.0.1:{port}"]) == 2
     err = capsys.readouterr().err
@@ -450,12 +463,6 @@ def test_a_ray_address_where_nothing_listens_is_refused_at_once_in_one_line(tmp_
 
 
 def test_sigterm_stops_a_sweep_like_ctrl_c_keeping_its_runs_and_tables(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
     spec = write_spec(tmp_path, runs=2000, parameters={"skid_steer_sim.initial_pose.yaw": {"uniform": [1.0, 3.0]}})
     out = tmp_path / "out"
     sweeping = subprocess.Popen([sys.executable, "-m", "wmr_slip_control.tools.sweep", str(spec), "--output",
@@ -474,12 +481,6 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_keeping_its_runs_and_tables(tmp_path)
 
 @pytest.mark.parametrize(("columns", "bar"), [(0, False), (80, True)])
 def test_progress_draws_a_bar_only_on_a_terminal_with_a_width(columns, bar):
-    import fcntl
-    import os
-    import pty
-    import struct
-    import termios
-
     leader, follower = pty.openpty()
     fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, columns, 0, 0))
     with os.fdopen(follower, "w") as terminal:
@@ -493,16 +494,8 @@ def test_progress_draws_a_bar_only_on_a_terminal_with_a_width(columns, bar):
 
 
 def test_a_sweep_on_a_ray_cluster_at_a_loopback_address_gives_the_local_rows(tmp_path):
-    import os
-    import socket
-    import subprocess
-    import sys
-    import time
-
     spec = small_spec(tmp_path)
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_loopback_port()
     # A head as docs/sweeps.md §4 starts one, on loopback (the switch the local instance also sets).
     head = subprocess.Popen(
         [str(Path(sys.executable).with_name("ray")), "start", "--head", "--node-ip-address", "127.0.0.1", "--port",
