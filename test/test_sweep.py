@@ -487,9 +487,19 @@ def test_progress_draws_a_bar_only_on_a_terminal_with_a_width(columns, bar):
         progress = sweep.Progress(3, 0, terminal)
         progress.update(3)
         progress.close()
-        terminal.flush()
-        written = os.read(leader, 4096).decode()
+    # A pty hands its output over in pieces; once the follower is closed, reading drains what is
+    # left and then fails (EIO on Linux), so this waits for everything without a timeout.
+    pieces = []
+    while True:
+        try:
+            piece = os.read(leader, 4096)
+        except OSError:
+            break
+        if not piece:
+            break
+        pieces.append(piece)
     os.close(leader)
+    written = b"".join(pieces).decode()
     assert ("100%|" in written) == bar and ("3/3 runs (" in written) != bar and "3/3" in written
 
 
